@@ -1,0 +1,1 @@
+"""Controllers: baselines, safeguards and the name registry."""

@@ -1,0 +1,115 @@
+"""Safeguards: rules that guarantee joining and the direction constraint whatever a policy says.
+
+The paper's two rules, plus one of ours that the guarantee needs:
+
+- **direction**: when the drone's heading or the command leaves the compliant cone
+  (|heading| <= 90 deg - margin), PROPORTIONAL overrides until both are back inside;
+- **speed**: minimum speed when the drone is ahead of its set position, maximum when it is
+  behind, PROPORTIONAL's speed inside a band of ``speed_band`` metres around it (a pure
+  bang-bang speed could never match the swarm's speed, which joining requires);
+- **convergence** (ours): PROPORTIONAL takes over within ``handoff_distance`` of the set
+  position, and whenever the commanded velocity would close on it slower than
+  ``progress_ratio`` x PROPORTIONAL's. Without it a random heading can drift sideways for
+  ever; with it every step closes at least a fixed fraction of PROPORTIONAL's rate.
+
+Stateless (a pure function of the observation and the command), so the same function serves
+the controller wrapper and the env transform.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from rlctl.controllers.baselines import ControlSpec, proportional_command
+from rlctl.sim.physics import (
+    FlightLimits,
+    closing_speed,
+    compliant_cone,
+    denormalize_action,
+    normalize_command,
+    relative_velocity,
+    wrap_angle,
+)
+
+SAFEGUARD_FLAGS = ["safeguard_direction", "safeguard_speed", "safeguard_convergence"]
+
+
+@dataclass
+class SafeguardSpec:
+    """YAML group ``safeguards``."""
+
+    direction: bool = True
+    speed: bool = True
+    convergence: bool = True
+    margin: float = 10.0
+    """Direction safeguard cone margin (degrees): acts beyond 90 - margin."""
+    speed_band: float = 500.0
+    """Half-width of the along-track band where PROPORTIONAL sets the speed (m)."""
+    handoff_distance: float = 3000.0
+    """PROPORTIONAL flies the final approach inside this distance (m)."""
+    progress_ratio: float = 0.5
+    """Minimum closing speed of a command, as a fraction of PROPORTIONAL's."""
+
+
+def apply_safeguards(
+    rel_pos: torch.Tensor,
+    rel_heading: torch.Tensor,
+    set_velocity: torch.Tensor,
+    cmd_heading: torch.Tensor,
+    cmd_speed: torch.Tensor,
+    limits: FlightLimits,
+    control: ControlSpec,
+    spec: SafeguardSpec,
+):
+    """Return the safe (heading, speed) command and the flags of the rules that acted."""
+    prop_heading, prop_speed = proportional_command(rel_pos, set_velocity, limits, control)
+    heading, speed = wrap_angle(cmd_heading), cmd_speed
+    no = torch.zeros_like(cmd_speed, dtype=torch.bool)
+    speed_flag = direction_flag = convergence_flag = no
+    if spec.speed:
+        x = rel_pos[..., 0]
+        banded = torch.where(x > spec.speed_band, limits.v_min, limits.v_max)
+        banded = torch.where(x.abs() <= spec.speed_band, prop_speed, banded)
+        speed_flag = (banded - speed).abs() > 1e-3
+        speed = banded
+    if spec.direction:
+        cone = compliant_cone(math.radians(spec.margin)) + 1e-3
+        direction_flag = (rel_heading.abs() > cone) | (heading.abs() > cone)
+    if spec.convergence:
+        closing = closing_speed(rel_pos, relative_velocity(heading, speed, limits.swarm_speed))
+        prop_closing = closing_speed(
+            rel_pos, relative_velocity(prop_heading, prop_speed, limits.swarm_speed)
+        )
+        slow = closing < spec.progress_ratio * prop_closing
+        near = rel_pos.norm(dim=-1) < spec.handoff_distance
+        convergence_flag = (slow | near) & ~direction_flag
+    override = direction_flag | convergence_flag
+    heading = torch.where(override, prop_heading, heading)
+    speed = torch.where(override, prop_speed, speed)
+    return heading, speed, (direction_flag, speed_flag & ~override, convergence_flag)
+
+
+class Safeguarded(nn.Module):
+    """Filter a normalized action through the safeguards; also returns the three flags."""
+
+    def __init__(self, limits: FlightLimits, control: ControlSpec, spec: SafeguardSpec):
+        super().__init__()
+        self.limits, self.control, self.spec = limits, control, spec
+
+    def forward(self, action, rel_pos, rel_heading, set_velocity):
+        cmd_heading, cmd_speed = denormalize_action(action, self.limits)
+        heading, speed, flags = apply_safeguards(
+            rel_pos,
+            rel_heading,
+            set_velocity,
+            cmd_heading,
+            cmd_speed,
+            self.limits,
+            self.control,
+            self.spec,
+        )
+        return (normalize_command(heading, speed, self.limits), *flags)

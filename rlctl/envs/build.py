@@ -1,0 +1,51 @@
+"""Compose the RL environment from config: base physics env + TorchRL transforms."""
+
+from __future__ import annotations
+
+from torchrl.envs import ActionScaling, Compose, TransformedEnv
+
+from rlctl.config import EnvSpec, RewardSpec
+from rlctl.controllers.baselines import ControlSpec
+from rlctl.controllers.safeguards import SafeguardSpec
+from rlctl.envs.formation import DroneFormationEnv
+from rlctl.envs.transforms import (
+    FormationObservation,
+    FormationReward,
+    HeadingOnlyAction,
+    SafeguardTransform,
+)
+from rlctl.sim.scenario import ScenarioSpec
+
+
+def make_env(
+    env: EnvSpec,
+    scenario: ScenarioSpec,
+    *,
+    num_envs: int | None = None,
+    seed: int = 0,
+    reward: RewardSpec | None = None,
+    safeguards: SafeguardSpec | None = None,
+    control: ControlSpec | None = None,
+    heading_only: bool = False,
+) -> TransformedEnv:
+    """The env every policy sees: observation in [-1, 1]^5, action in [-1, 1]^2 (or ^1).
+
+    ``safeguards`` puts the safeguards on the action path (the trained heading-only variant);
+    ``heading_only`` exposes a heading action, the speed then comes from the speed safeguard.
+    """
+    limits = env.limits()
+    reward = reward or RewardSpec()
+    base = DroneFormationEnv(
+        limits, scenario, num_envs or env.num_envs, env.max_steps, seed, compile=env.compile
+    )
+    transforms = []
+    if safeguards is not None:
+        transforms.append(SafeguardTransform(limits, control or ControlSpec(), safeguards))
+    transforms.append(ActionScaling())
+    if heading_only:
+        transforms.append(HeadingOnlyAction())
+    transforms += [
+        FormationObservation(env.distance_scale),
+        FormationReward(reward.distance_weight, reward.violation_penalty, env.distance_scale),
+    ]
+    return TransformedEnv(base, Compose(*transforms))

@@ -1,0 +1,151 @@
+"""TorchRL transforms that turn the physical env into the RL problem of the paper.
+
+- ``FormationObservation``: the paper's 5-value observation in [-1, 1];
+- ``FormationReward``: distance reward plus a large penalty on direction violations;
+- ``HeadingOnlyAction``: a [-1, 1]^1 heading action (speed left to the speed safeguard);
+- ``SafeguardTransform``: the safeguards of ``rlctl.controllers.safeguards`` on the action
+  path, with their activation flags reported in the next observation.
+
+The [-1, 1] <-> physical action mapping is TorchRL's own ``ActionScaling``.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.envs.transforms import Transform
+
+from rlctl.controllers.baselines import ControlSpec
+from rlctl.controllers.safeguards import SAFEGUARD_FLAGS, SafeguardSpec, apply_safeguards
+from rlctl.sim.physics import FlightLimits, rotate
+
+
+def squash_distance(distance: torch.Tensor, scale: float) -> torch.Tensor:
+    """Increasing bijection [0, inf) -> [0, 1): d / (d + scale)."""
+    return distance / (distance + scale)
+
+
+def formation_observation(
+    rel_pos: torch.Tensor, rel_heading: torch.Tensor, distance_scale: float
+) -> torch.Tensor:
+    """The 5 observation values, all in [-1, 1].
+
+    (0, 1) unit vector from the drone to its set position, in the drone frame (x forward);
+    (2) squashed distance; (3, 4) cos/sin of the swarm heading relative to the drone's.
+    ``rel_pos`` is drone minus set position in the swarm frame, ``rel_heading`` the drone
+    heading minus the swarm heading.
+    """
+    to_set = rotate(-rel_pos, -rel_heading)
+    distance = rel_pos.norm(dim=-1, keepdim=True)
+    unit = to_set / distance.clamp_min(1.0)
+    swarm = torch.stack((torch.cos(rel_heading), -torch.sin(rel_heading)), dim=-1)
+    return torch.cat((unit, squash_distance(distance, distance_scale), swarm), dim=-1)
+
+
+class FormationObservation(Transform):
+    def __init__(self, distance_scale: float = 5000.0, out_key: str = "observation"):
+        super().__init__(in_keys=["rel_pos", "rel_heading"], out_keys=[out_key])
+        self.distance_scale = distance_scale
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        obs = formation_observation(
+            next_tensordict.get("rel_pos"), next_tensordict.get("rel_heading"), self.distance_scale
+        )
+        return next_tensordict.set(self.out_keys[0], obs)
+
+    def _reset(self, tensordict, tensordict_reset):
+        return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        shape = (*observation_spec.shape, 5)
+        observation_spec[self.out_keys[0]] = Bounded(low=-1.0, high=1.0, shape=shape)
+        return observation_spec
+
+
+class FormationReward(Transform):
+    """r = -distance_weight * squash(d) - violation_penalty * [d_swarm . d_drone < 0].
+
+    Negative at every step, so the sooner the drone joins (which ends the episode) the
+    higher the return; the closer it is, the less it loses per step.
+    """
+
+    def __init__(
+        self,
+        distance_weight: float = 1.0,
+        violation_penalty: float = 10.0,
+        distance_scale: float = 5000.0,
+    ):
+        super().__init__(in_keys=["distance", "violation"], out_keys=["reward"])
+        self.distance_weight = distance_weight
+        self.violation_penalty = violation_penalty
+        self.distance_scale = distance_scale
+
+    def _step(self, tensordict, next_tensordict):
+        d = next_tensordict.get("distance").unsqueeze(-1)
+        violated = next_tensordict.get("violation").to(d.dtype)
+        reward = -self.distance_weight * squash_distance(d, self.distance_scale)
+        return next_tensordict.set("reward", reward - self.violation_penalty * violated)
+
+    def _call(self, next_tensordict):
+        return next_tensordict
+
+
+class HeadingOnlyAction(Transform):
+    """Expose a [-1, 1]^1 heading action; speed is padded at mid-range for the speed safeguard."""
+
+    def __init__(self):
+        super().__init__(in_keys_inv=["action"], out_keys_inv=["action"])
+
+    def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:
+        return torch.cat((action, torch.zeros_like(action)), dim=-1)
+
+    def transform_action_spec(self, action_spec: Composite) -> Composite:
+        leaf = action_spec["action"]
+        shape = (*leaf.shape[:-1], 1)
+        action_spec["action"] = Bounded(low=-1.0, high=1.0, shape=shape, dtype=leaf.dtype)
+        return action_spec
+
+
+class SafeguardTransform(Transform):
+    """Apply the safeguards to the physical action; report which rules acted.
+
+    Place it next to the base env (before ``ActionScaling`` in the list) so it sees the
+    physical command. The flags of step t appear in the observation of step t + 1.
+    """
+
+    def __init__(self, limits: FlightLimits, control: ControlSpec, spec: SafeguardSpec):
+        super().__init__(in_keys_inv=["action"], out_keys_inv=["action"])
+        self.limits, self.control, self.spec = limits, control, spec
+        self._flags: tuple[torch.Tensor, ...] | None = None
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get("action")
+        heading, speed, flags = apply_safeguards(
+            tensordict.get("rel_pos"),
+            tensordict.get("rel_heading"),
+            tensordict.get("set_velocity"),
+            action[..., 0],
+            action[..., 1],
+            self.limits,
+            self.control,
+            self.spec,
+        )
+        self._flags = flags
+        return tensordict.set("action", torch.stack((heading, speed), dim=-1))
+
+    def _step(self, tensordict, next_tensordict):
+        for key, flag in zip(SAFEGUARD_FLAGS, self._flags, strict=True):
+            next_tensordict.set(key, flag)
+        return next_tensordict
+
+    def _reset(self, tensordict, tensordict_reset):
+        no = torch.zeros(tensordict_reset.batch_size, dtype=torch.bool)
+        for key in SAFEGUARD_FLAGS:
+            tensordict_reset.set(key, no)
+        return tensordict_reset
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        for key in SAFEGUARD_FLAGS:
+            observation_spec[key] = Unbounded(shape=observation_spec.shape, dtype=torch.bool)
+        return observation_spec

@@ -1,0 +1,113 @@
+"""Batched evaluation: every controller meets the same initial conditions on every scenario."""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from tqdm import tqdm
+
+from rlctl.config import EvalConfig
+from rlctl.controllers.registry import make_controller
+from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
+from rlctl.envs.build import make_env
+from rlctl.evaluate.metrics import METRIC_COLUMNS, EpisodeTracker
+
+TRACE_KEYS = [
+    "drone_pos",
+    "set_pos",
+    "swarm_pos",
+    "drone_heading",
+    "rel_heading",
+    "speed",
+    "distance",
+    "violation",
+    "accel",
+    "turn_rate",
+]
+
+PolicyFactory = Callable[[str, int], torch.nn.Module]
+
+
+@dataclass
+class EpisodeBatch:
+    """Metrics of N episodes, and step-by-step traces ``[T + 1, R, ...]`` of the first R."""
+
+    metrics: dict[str, torch.Tensor]
+    traces: dict[str, torch.Tensor]
+    lengths: torch.Tensor
+
+
+def stable_seed(*parts) -> int:
+    """A seed derived from names and numbers, identical across runs and machines."""
+    return zlib.crc32("/".join(map(str, parts)).encode()) % (2**31)
+
+
+@torch.no_grad()
+def run_episodes(env, policy, *, zigzag_threshold: float, record: int = 0) -> EpisodeBatch:
+    """Run every episode of the batched ``env`` to its end (no auto-reset)."""
+    td = env.reset()
+    tracker = EpisodeTracker(td, env.base_env.limits.dt, zigzag_threshold)
+    record = min(record, td.batch_size[0])
+    frames = [] if record else None
+    keys = TRACE_KEYS + SAFEGUARD_FLAGS
+    for _ in range(env.base_env.max_steps):
+        td = policy(td)
+        if frames is not None:
+            frames.append({k: td[k][:record].clone() for k in keys if k in td})
+        td = env.step(td)
+        tracker.update(td["next"])
+        if tracker.all_done:
+            break
+        td = td["next"]
+    traces = {}
+    if frames is not None:
+        last = {k: td["next"][k][:record] for k in TRACE_KEYS}
+        frames.append({**frames[-1], **last})
+        traces = {k: torch.stack([f[k] for f in frames]) for k in frames[0]}
+    lengths = tracker.steps[:record].clone()
+    return EpisodeBatch(tracker.results(), traces, lengths)
+
+
+def evaluate(
+    cfg: EvalConfig, policies: dict[str, PolicyFactory] | None = None
+) -> tuple[list[dict], dict[tuple[str, str], EpisodeBatch]]:
+    """All ``cfg.scenarios`` x ``cfg.controllers``: metric rows and recorded episodes.
+
+    ``policies`` maps extra controller names (e.g. a trained ``rl``) to factories
+    ``(scenario, seed) -> policy``; the built-in controllers come from the registry.
+    """
+    policies = policies or {}
+    rows: list[dict] = []
+    recorded: dict[tuple[str, str], EpisodeBatch] = {}
+    pairs = [(s, c) for s in cfg.scenarios for c in cfg.controllers]
+    bar = tqdm(pairs, desc="eval", unit="run", disable=not cfg.progress)
+    for scenario_name, controller in bar:
+        bar.set_postfix_str(f"{scenario_name} / {controller}")
+        scenario = cfg.scenario[scenario_name]
+        batches = []
+        for start in range(0, cfg.episodes, cfg.env.num_envs):
+            n = min(cfg.env.num_envs, cfg.episodes - start)
+            env = make_env(
+                cfg.env, scenario, num_envs=n, seed=stable_seed(cfg.seed, scenario_name, start)
+            )
+            policy_seed = stable_seed(cfg.seed, scenario_name, controller, start)
+            if controller in policies:
+                policy = policies[controller](scenario_name, policy_seed)
+            else:
+                policy = make_controller(
+                    controller, env.base_env.limits, cfg.control, cfg.safeguards, policy_seed
+                )
+            record = cfg.record.episodes if start == 0 else 0
+            batch = run_episodes(env, policy, zigzag_threshold=cfg.zigzag_threshold, record=record)
+            batches.append(batch)
+            if start == 0:
+                recorded[(scenario_name, controller)] = batch
+            for i in range(n):
+                row = {"scenario": scenario_name, "controller": controller}
+                row.update(episode=start + i, seed=cfg.seed)
+                row.update({k: batch.metrics[k][i].item() for k in METRIC_COLUMNS})
+                rows.append(row)
+    return rows, recorded

@@ -1,0 +1,181 @@
+"""The one place where the flight physics lives.
+
+Everything that needs a limit, a frame change or an analytic bound (dynamics, controllers,
+safeguards, checks, the optimal reference) calls these functions instead of re-deriving them.
+
+Frames: the *swarm frame* has +x along the swarm velocity and +y to its left. A relative
+heading is the drone heading minus the swarm heading, wrapped to [-pi, pi]. The direction
+constraint d_swarm . d_drone >= 0 is ``cos(relative heading) >= 0``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+
+@dataclass(frozen=True)
+class FlightLimits:
+    """Physical parameters shared by the simulator and every controller."""
+
+    swarm_speed: float = 140.0
+    v_min: float = 70.0
+    v_max: float = 200.0
+    a_max: float = 10.0
+    a_lat_max: float = 30.0
+    dt: float = 1.0
+    substeps: int = 5
+
+    @property
+    def max_turn_rate(self) -> float:
+        """Turn rate bound at the slowest speed (rad/s): a_lat / v is largest at v_min."""
+        return self.a_lat_max / self.v_min
+
+
+def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
+    """Wrap angles to [-pi, pi)."""
+    return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
+
+
+def rotate(vec: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    """Rotate 2-D vectors ``[..., 2]`` counter-clockwise by ``angle`` ``[...]``."""
+    c, s = torch.cos(angle), torch.sin(angle)
+    x, y = vec[..., 0], vec[..., 1]
+    return torch.stack((c * x - s * y, s * x + c * y), dim=-1)
+
+
+def heading_vector(heading: torch.Tensor) -> torch.Tensor:
+    return torch.stack((torch.cos(heading), torch.sin(heading)), dim=-1)
+
+
+def relative_velocity(
+    rel_heading: torch.Tensor, speed: torch.Tensor, swarm_speed: float
+) -> torch.Tensor:
+    """Drone velocity relative to the swarm, in the swarm frame: w = v d_drone - Vs e_x."""
+    return torch.stack(
+        (speed * torch.cos(rel_heading) - swarm_speed, speed * torch.sin(rel_heading)), dim=-1
+    )
+
+
+def closing_speed(rel_pos: torch.Tensor, rel_vel: torch.Tensor) -> torch.Tensor:
+    """Rate at which the distance to the set point shrinks (m/s, positive = closing).
+
+    ``rel_pos`` is the drone position minus the set position in the swarm frame.
+    """
+    dist = rel_pos.norm(dim=-1).clamp_min(1e-6)
+    return -(rel_pos * rel_vel).sum(-1) / dist
+
+
+def compliant_cone(margin: float) -> float:
+    """Largest |relative heading| a controller may command with a safety ``margin`` (rad)."""
+    return math.pi / 2 - margin
+
+
+def step_limits(
+    heading: torch.Tensor,
+    speed: torch.Tensor,
+    target_heading: torch.Tensor,
+    target_speed: torch.Tensor,
+    limits: FlightLimits,
+    h: float,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One physics sub-step of length ``h``: move heading and speed toward their targets.
+
+    Longitudinal acceleration is bounded by a_max, lateral acceleration v * turn_rate by
+    a_lat_max (at the larger of the two speeds of the sub-step), and the speed stays within
+    [v_min, v_max]. Returns the new heading, the new speed and the heading change.
+    """
+    dv = (target_speed - speed).clamp(-limits.a_max * h, limits.a_max * h)
+    new_speed = (speed + dv).clamp(limits.v_min, limits.v_max)
+    max_turn = (limits.a_lat_max * h) / torch.maximum(speed, new_speed)
+    turn = torch.clamp(wrap_angle(target_heading - heading), min=-max_turn, max=max_turn)
+    return heading + turn, new_speed, turn
+
+
+def integrate(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    heading: torch.Tensor,
+    speed: torch.Tensor,
+    swarm_heading: torch.Tensor,
+    swarm_rate: torch.Tensor,
+    cmd_rel_heading: torch.Tensor,
+    cmd_speed: torch.Tensor,
+    limits: FlightLimits,
+):
+    """Fly one control step of ``limits.substeps`` sub-steps under a constant command.
+
+    The command heading is relative to the swarm, whose heading turns at ``swarm_rate``
+    (constant over the step). Returns the drone's new (x, y, heading, speed) and whether the
+    direction constraint cos(heading - swarm heading) >= 0 broke at any sub-step.
+    """
+    h = limits.dt / limits.substeps
+    violation = torch.zeros_like(speed, dtype=torch.bool)
+    for k in range(1, limits.substeps + 1):
+        sw = swarm_heading + swarm_rate * (k * h)
+        new_heading, new_speed, turn = step_limits(
+            heading, speed, sw + cmd_rel_heading, cmd_speed, limits, h
+        )
+        mid = heading + 0.5 * turn
+        ds = (0.5 * h) * (speed + new_speed)
+        x = x + ds * torch.cos(mid)
+        y = y + ds * torch.sin(mid)
+        heading, speed = new_heading, new_speed
+        violation |= torch.cos(heading - sw) < 0
+    return x, y, heading, speed, violation
+
+
+def advance_swarm(
+    pos: torch.Tensor, heading: torch.Tensor, rate: torch.Tensor, speed: float, dt: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Exact motion along an arc of constant turn ``rate`` for ``dt`` seconds."""
+    new_heading = heading + rate * dt
+    # chord = speed * dt * sinc(rate dt / 2) along the mean heading: exact and safe at rate=0.
+    half = 0.5 * rate * dt
+    chord = speed * dt * torch.sinc(half / math.pi)
+    return pos + chord.unsqueeze(-1) * heading_vector(heading + half), new_heading
+
+
+# --- Analytic bounds on the sustained closing speed (see shared notes) -------------------
+
+
+def closing_speed_bound(bearing: torch.Tensor, limits: FlightLimits) -> torch.Tensor:
+    """Best closing speed the physics allows toward a set point at ``bearing`` (m/s).
+
+    ``bearing`` is the direction from the drone to the set point in the swarm frame
+    (0 = set point straight ahead). The drone picks a compliant velocity u (|u| in
+    [v_min, v_max], u_x >= 0); its relative velocity is u - Vs e_x, and we maximise the
+    component of it along the bearing. Ahead: v_max - Vs; abeam: sqrt(v_max^2 - Vs^2);
+    behind: Vs (reached only instantaneously at +-90 deg, hence weaving). Evaluated by a
+    dense search over the admissible velocities, so it holds for any parameters.
+    """
+    speeds = torch.linspace(limits.v_min, limits.v_max, 33, dtype=bearing.dtype)
+    psis = torch.linspace(-math.pi / 2, math.pi / 2, 181, dtype=bearing.dtype)
+    v, psi = torch.meshgrid(speeds, psis, indexing="ij")
+    wx = (v * torch.cos(psi) - limits.swarm_speed).reshape(-1)
+    wy = (v * torch.sin(psi)).reshape(-1)
+    proj = torch.cos(bearing)[..., None] * wx + torch.sin(bearing)[..., None] * wy
+    return proj.amax(-1)
+
+
+def command_bounds(limits: FlightLimits) -> tuple[list[float], list[float]]:
+    """Bounds of the physical command (heading relative to the swarm, speed)."""
+    return [-math.pi, limits.v_min], [math.pi, limits.v_max]
+
+
+def normalize_command(
+    heading: torch.Tensor, speed: torch.Tensor, limits: FlightLimits
+) -> torch.Tensor:
+    """Physical command -> the [-1, 1]^2 action the policies emit (inverse of ActionScaling)."""
+    mid = 0.5 * (limits.v_min + limits.v_max)
+    half = 0.5 * (limits.v_max - limits.v_min)
+    return torch.stack((wrap_angle(heading) / math.pi, (speed - mid) / half), dim=-1).clamp(-1, 1)
+
+
+def denormalize_action(action: torch.Tensor, limits: FlightLimits):
+    """[-1, 1]^2 action -> (heading relative to the swarm, speed); same map as ActionScaling."""
+    mid = 0.5 * (limits.v_min + limits.v_max)
+    half = 0.5 * (limits.v_max - limits.v_min)
+    return action[..., 0] * math.pi, mid + half * action[..., 1]

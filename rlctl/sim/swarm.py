@@ -1,0 +1,80 @@
+"""Swarm-centre trajectories: piecewise-constant turn rate, batched over episodes.
+
+A trajectory is a list of segments with an end time and a turn rate each. Straights carry
+a slight curve (a very large radius), turns a random radius, angle and direction. The last
+segment never ends. Everything is a tensor ``[N, K]`` so thousands of swarms advance in one
+tensor op.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import torch
+
+
+@dataclass
+class SwarmSpec:
+    """Random distribution of one scenario's swarm trajectories."""
+
+    turns: list[int] = field(default_factory=lambda: [0, 1])
+    """Number of turns per episode, inclusive range."""
+    first_straight: list[float] = field(default_factory=lambda: [0.0, 300.0])
+    """Duration of the straight flown before the first turn (s)."""
+    straight: list[float] = field(default_factory=lambda: [60.0, 240.0])
+    """Duration of the straights between turns (s)."""
+    turn_radius: list[float] = field(default_factory=lambda: [3000.0, 10000.0])
+    """Turn radius range (m); must exceed swarm_speed^2 / a_lat_max so members can follow."""
+    turn_angle: list[float] = field(default_factory=lambda: [30.0, 180.0])
+    """Heading change of one turn (degrees)."""
+    curve_radius_min: float = 100000.0
+    """Smallest radius of the slight curve on straights (m)."""
+
+
+@dataclass
+class SwarmPlan:
+    """Sampled trajectories: segment end times ``[N, K]`` and turn rates ``[N, K]``."""
+
+    seg_end: torch.Tensor
+    seg_rate: torch.Tensor
+
+    def turn_rate(self, time: torch.Tensor) -> torch.Tensor:
+        """Turn rate (rad/s) in force at ``time`` ``[N]``."""
+        idx = (time.unsqueeze(-1) >= self.seg_end).sum(-1, keepdim=True)
+        idx = idx.clamp_max(self.seg_end.shape[-1] - 1)
+        return self.seg_rate.gather(-1, idx).squeeze(-1)
+
+
+def _uniform(lo: float, hi: float, shape, gen: torch.Generator) -> torch.Tensor:
+    return lo + (hi - lo) * torch.rand(shape, generator=gen)
+
+
+def sample_plan(spec: SwarmSpec, n: int, swarm_speed: float, gen: torch.Generator) -> SwarmPlan:
+    """Sample ``n`` trajectories: straight, turn, straight, turn, ..., final straight."""
+    max_turns = spec.turns[1]
+    k = 2 * max_turns + 1
+    n_turns = torch.randint(spec.turns[0], max_turns + 1, (n,), generator=gen)
+    curve = swarm_speed / spec.curve_radius_min
+    rate = _uniform(-curve, curve, (n, k), gen)
+    duration = _uniform(*spec.straight, (n, k), gen)
+    duration[:, 0] = _uniform(*spec.first_straight, (n,), gen)
+    if max_turns > 0:
+        radius = _uniform(*spec.turn_radius, (n, max_turns), gen)
+        angle = torch.deg2rad(_uniform(*spec.turn_angle, (n, max_turns), gen))
+        sign = torch.randint(0, 2, (n, max_turns), generator=gen) * 2 - 1
+        turn_rate = sign * swarm_speed / radius
+        is_turn = torch.arange(max_turns).unsqueeze(0) < n_turns.unsqueeze(1)
+        rate[:, 1::2] = torch.where(is_turn, turn_rate, rate[:, 1::2])
+        duration[:, 1::2] = torch.where(is_turn, angle / turn_rate.abs(), duration[:, 1::2])
+    seg_end = duration.cumsum(-1)
+    seg_end[:, -1] = math.inf
+    return SwarmPlan(seg_end=seg_end, seg_rate=rate)
+
+
+def concat_plans(old: SwarmPlan, new: SwarmPlan, mask: torch.Tensor) -> SwarmPlan:
+    """Replace the trajectories of the episodes in ``mask`` (partial reset)."""
+    return SwarmPlan(
+        seg_end=torch.where(mask.unsqueeze(-1), new.seg_end, old.seg_end),
+        seg_rate=torch.where(mask.unsqueeze(-1), new.seg_rate, old.seg_rate),
+    )
