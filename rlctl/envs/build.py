@@ -36,7 +36,7 @@ def make_env(
     limits = env.limits()
     reward = reward or RewardSpec()
     base = DroneFormationEnv(
-        limits, scenario, num_envs or env.num_envs, env.max_steps, seed, compile=env.compile
+        limits, scenario, num_envs or env.num_envs, env.max_steps, seed, compile_step=env.compile
     )
     transforms = []
     if safeguards is not None:

@@ -8,6 +8,8 @@ transforms (``rlctl.envs.transforms``), composed by ``rlctl.envs.build.make_env`
 
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Composite, Unbounded
@@ -17,13 +19,12 @@ from rlctl.sim.physics import (
     FlightLimits,
     advance_swarm,
     command_bounds,
-    heading_vector,
     integrate,
     rotate,
     wrap_angle,
 )
 from rlctl.sim.scenario import ScenarioSpec, sample_initial_state
-from rlctl.sim.swarm import concat_plans, sample_plan
+from rlctl.sim.swarm import SwarmPlan, concat_plans, sample_plan
 
 _VECTORS = ("rel_pos", "set_velocity", "drone_pos", "swarm_pos", "set_pos")
 _SCALARS = ("rel_heading", "speed", "distance", "drone_heading", "swarm_heading", "time")
@@ -48,7 +49,7 @@ class DroneFormationEnv(EnvBase):
         max_steps: int,
         seed: int = 0,
         device: str = "cpu",
-        compile: bool = False,
+        compile_step: bool = False,
     ):
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         self.limits = limits
@@ -58,7 +59,7 @@ class DroneFormationEnv(EnvBase):
         self._make_specs()
         self._state: dict[str, torch.Tensor] = {}
         self._plan = None
-        self._integrate = torch.compile(integrate, dynamic=True) if compile else integrate
+        self._advance = torch.compile(advance, dynamic=True) if compile_step else advance
         self.set_seed(seed)
 
     # --- specs ----------------------------------------------------------------------
@@ -119,79 +120,91 @@ class DroneFormationEnv(EnvBase):
         return out
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        lim, s = self.limits, self._state
-        action = tensordict.get("action")
-        old_heading, old_speed = s["drone_heading"], s["speed"]
-        rate = self._plan.turn_rate(s["time"])
-        x, y, heading, speed, violation = self._integrate(
-            s["drone_pos"][:, 0],
-            s["drone_pos"][:, 1],
-            old_heading,
-            old_speed,
-            s["swarm_heading"],
-            rate,
-            action[..., 0],
-            action[..., 1],
-            lim,
-        )
-        pos = torch.stack((x, y), dim=-1)
-        sw_pos, sw_heading = advance_swarm(
-            s["swarm_pos"], s["swarm_heading"], rate, lim.swarm_speed, lim.dt
-        )
-        time = s["time"] + lim.dt
-        accel = (speed - old_speed) / lim.dt
-        turn_rate = (heading - old_heading) / lim.dt
-        s.update(drone_pos=pos, drone_heading=wrap_angle(heading), speed=speed)
-        s.update(swarm_pos=sw_pos, swarm_heading=wrap_angle(sw_heading), time=time)
-        s["step_count"] = s["step_count"] + 1
-        out = self._observe(violation, accel, turn_rate)
         sc = self.scenario
-        rel_vel = rotate(
-            heading_vector(s["drone_heading"]) * speed.unsqueeze(-1), -s["swarm_heading"]
+        tolerance = math.inf if sc.speed_tolerance is None else sc.speed_tolerance
+        self._state, out = self._advance(
+            self._state,
+            self._plan.seg_end,
+            self._plan.seg_rate,
+            tensordict.get("action"),
+            self.limits,
+            (sc.end_distance, tolerance, sc.max_distance, self.max_steps),
         )
-        speed_err = (
-            rel_vel
-            - torch.stack((torch.full_like(speed, lim.swarm_speed), torch.zeros_like(speed)), -1)
-        ).norm(dim=-1)
-        terminated = out["distance"] < sc.end_distance
-        if sc.speed_tolerance is not None:
-            terminated &= speed_err < sc.speed_tolerance * lim.swarm_speed
-        truncated = (s["step_count"].squeeze(-1) >= self.max_steps) | (
-            out["distance"] > sc.max_distance
-        )
-        truncated &= ~terminated
-        out["terminated"] = terminated.unsqueeze(-1)
-        out["truncated"] = truncated.unsqueeze(-1)
-        out["done"] = (terminated | truncated).unsqueeze(-1)
-        out["reward"] = torch.zeros(self.batch_size[0], 1)
-        return out
+        return TensorDict(out, batch_size=self.batch_size)
 
-    # --- geometry ---------------------------------------------------------------------
     def _observe(self, violation, accel, turn_rate) -> TensorDict:
-        s, lim = self._state, self.limits
-        set_pos = s["swarm_pos"] + rotate(s["offset"], s["swarm_heading"])
-        rel_pos = rotate(s["drone_pos"] - set_pos, -s["swarm_heading"])
-        rate = self._plan.turn_rate(s["time"])
-        # Set-point velocity in the swarm frame: V_s e_x + omega x offset.
-        off = s["offset"]
-        set_velocity = torch.stack((lim.swarm_speed - rate * off[:, 1], rate * off[:, 0]), -1)
-        return TensorDict(
-            {
-                "rel_pos": rel_pos,
-                "rel_heading": wrap_angle(s["drone_heading"] - s["swarm_heading"]),
-                "speed": s["speed"],
-                "distance": rel_pos.norm(dim=-1),
-                "set_velocity": set_velocity,
-                "drone_pos": s["drone_pos"],
-                "drone_heading": s["drone_heading"],
-                "swarm_pos": s["swarm_pos"],
-                "swarm_heading": s["swarm_heading"],
-                "set_pos": set_pos,
-                "time": s["time"],
-                "accel": accel,
-                "turn_rate": turn_rate,
-                "violation": violation.unsqueeze(-1),
-                "step_count": s["step_count"].clone(),
-            },
-            batch_size=self.batch_size,
-        )
+        rate = SwarmPlan(self._plan.seg_end, self._plan.seg_rate).turn_rate(self._state["time"])
+        out = observe(self._state, rate, self.limits)
+        out.update(violation=violation.unsqueeze(-1), accel=accel, turn_rate=turn_rate)
+        return TensorDict(out, batch_size=self.batch_size)
+
+
+def observe(s: dict, rate: torch.Tensor, lim: FlightLimits) -> dict:
+    """Relative geometry in the swarm frame, plus the world-frame positions for recording."""
+    set_pos = s["swarm_pos"] + rotate(s["offset"], s["swarm_heading"])
+    rel_pos = rotate(s["drone_pos"] - set_pos, -s["swarm_heading"])
+    off = s["offset"]
+    # Set-point velocity in the swarm frame: V_s e_x + omega x offset.
+    set_velocity = torch.stack((lim.swarm_speed - rate * off[:, 1], rate * off[:, 0]), -1)
+    return {
+        "rel_pos": rel_pos,
+        "rel_heading": wrap_angle(s["drone_heading"] - s["swarm_heading"]),
+        "speed": s["speed"],
+        "distance": rel_pos.norm(dim=-1),
+        "set_velocity": set_velocity,
+        "drone_pos": s["drone_pos"],
+        "drone_heading": s["drone_heading"],
+        "swarm_pos": s["swarm_pos"],
+        "swarm_heading": s["swarm_heading"],
+        "set_pos": set_pos,
+        "time": s["time"],
+        "step_count": s["step_count"],
+    }
+
+
+def advance(s: dict, seg_end, seg_rate, action, lim: FlightLimits, ends: tuple):
+    """One control step of every episode: a pure function of tensors, so it compiles whole.
+
+    ``ends`` = (end_distance, speed_tolerance or inf, max_distance, max_steps).
+    """
+    end_distance, tolerance, max_distance, max_steps = ends
+    rate = SwarmPlan(seg_end, seg_rate).turn_rate(s["time"])
+    x, y, heading, speed, violation = integrate(
+        s["drone_pos"][:, 0],
+        s["drone_pos"][:, 1],
+        s["drone_heading"],
+        s["speed"],
+        s["swarm_heading"],
+        rate,
+        action[..., 0],
+        action[..., 1],
+        lim,
+    )
+    sw_pos, sw_heading = advance_swarm(
+        s["swarm_pos"], s["swarm_heading"], rate, lim.swarm_speed, lim.dt
+    )
+    new = {
+        "drone_pos": torch.stack((x, y), dim=-1),
+        "drone_heading": wrap_angle(heading),
+        "speed": speed,
+        "offset": s["offset"],
+        "swarm_pos": sw_pos,
+        "swarm_heading": wrap_angle(sw_heading),
+        "time": s["time"] + lim.dt,
+        "step_count": s["step_count"] + 1,
+    }
+    out = observe(new, SwarmPlan(seg_end, seg_rate).turn_rate(new["time"]), lim)
+    out["accel"] = (speed - s["speed"]) / lim.dt
+    out["turn_rate"] = (heading - s["drone_heading"]) / lim.dt
+    out["violation"] = violation.unsqueeze(-1)
+    psi = out["rel_heading"]
+    speed_error = torch.hypot(speed * torch.cos(psi) - lim.swarm_speed, speed * torch.sin(psi))
+    distance = out["distance"]
+    terminated = (distance < end_distance) & (speed_error < tolerance * lim.swarm_speed)
+    truncated = (new["step_count"].squeeze(-1) >= max_steps) | (distance > max_distance)
+    truncated = truncated & ~terminated
+    out["terminated"] = terminated.unsqueeze(-1)
+    out["truncated"] = truncated.unsqueeze(-1)
+    out["done"] = (terminated | truncated).unsqueeze(-1)
+    out["reward"] = torch.zeros_like(speed).unsqueeze(-1)
+    return new, out

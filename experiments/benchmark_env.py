@@ -1,0 +1,125 @@
+"""Env-steps/s of the batched TorchRL env (eager and compiled step) and the Gymnasium env.
+
+    .venv/bin/python experiments/benchmark_env.py [--quick]
+
+Constant action, ``env.step`` loop, no resets (the time limit is lifted); each row is the
+best of 5 timing windows. Writes the table to ``experiments/results/benchmark_env.md``;
+``--quick`` times briefly and only prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import platform
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import torch
+
+import rlctl  # noqa: F401  (registers rlctl/DroneFormation-v0)
+from rlctl.config import EnvSpec
+from rlctl.envs.build import make_env
+from rlctl.envs.gym_env import load_scenario
+
+RESULTS = Path(__file__).resolve().parent / "results" / "benchmark_env.md"
+SIZES = (1, 1024, 8192)
+ACTION = (0.0, 0.0)  # fly the swarm's heading at mid-range speed
+
+
+def timed(step, seconds: float, repeats: int = 5) -> tuple[int, float]:
+    """(calls, elapsed) of the fastest of ``repeats`` windows of ``seconds`` / ``repeats``.
+
+    Best-of-windows, as ``timeit`` does: other processes on a shared machine only slow down.
+    """
+    windows = []
+    for _ in range(repeats):
+        calls, start = 0, time.perf_counter()
+        while (elapsed := time.perf_counter() - start) < seconds / repeats:
+            step()
+            calls += 1
+        windows.append((calls, elapsed))
+    return min(windows, key=lambda w: w[1] / w[0])
+
+
+def bench_torchrl(n: int, compile: bool, seconds: float) -> tuple[int, float, float]:
+    """(steps, elapsed, warm-up s) for ``n`` batched envs."""
+    scenario = dataclasses.replace(load_scenario("train"), max_steps=None)
+    env = make_env(EnvSpec(compile=compile, max_steps=10**9), scenario, num_envs=n)
+    action = torch.tensor(ACTION).expand(n, 2).clone()
+    state = {"td": env.reset()}
+
+    def step():
+        state["td"]["action"] = action
+        state["td"] = env.step(state["td"])["next"]
+
+    start = time.perf_counter()
+    for _ in range(3):  # the first call compiles (N=1 is specialised, N>1 is dynamic)
+        step()
+    warmup = time.perf_counter() - start
+    return (*timed(step, seconds), warmup)
+
+
+def bench_gym(seconds: float) -> tuple[int, float]:
+    env = gymnasium.make("rlctl/DroneFormation-v0")
+    env.reset(seed=0)
+    action = np.array(ACTION, dtype=np.float32)
+
+    def step():
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+
+    step()
+    return timed(step, seconds)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="time briefly, do not write")
+    args = parser.parse_args()
+    seconds = 0.5 if args.quick else 5.0
+    torch.set_num_threads(2)
+
+    rows, warmups = [], []
+    for compile in (False, True):
+        for n in SIZES:
+            steps, elapsed, warmup = bench_torchrl(n, compile, seconds)
+            mode = "torchrl, compiled step" if compile else "torchrl, eager"
+            rows.append((n, mode, n * steps / elapsed, 1e3 * elapsed / steps))
+            if compile:
+                warmups.append(f"N={n}: {warmup:.1f} s")
+    steps, elapsed = bench_gym(seconds)
+    rows.append((1, "gymnasium (gymnasium.make)", steps / elapsed, 1e3 * elapsed / steps))
+
+    command = shlex.join([os.path.relpath(sys.executable), *sys.argv])
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    lines = [
+        "| N | mode | env-steps/s | ms/step |",
+        "|---:|:---|---:|---:|",
+        *(f"| {n} | {mode} | {rate:,.0f} | {ms:.2f} |" for n, mode, rate, ms in rows),
+        "",
+        f"torch.compile warm-up (first 3 steps, includes compilation): {'; '.join(warmups)}.",
+        "",
+        f"Hardware: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"torch {torch.__version__}, {torch.get_num_threads()} torch threads, "
+        f"load average {load}.",
+        f"Command: `{command}` (best of 5 windows, {seconds:g} s per row, after warm-up).",
+    ]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if not args.quick:
+        RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        tmp = RESULTS.with_suffix(".md.tmp")
+        tmp.write_text("# Environment throughput\n\n" + text)
+        os.replace(tmp, RESULTS)
+        print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,133 @@
+"""Gymnasium face of the formation env: one drone, numpy in and out, same torch core.
+
+Registered as ``rlctl/DroneFormation-v0``::
+
+    env = gymnasium.make("rlctl/DroneFormation-v0", scenario="catch_up", env={"dt": 0.5})
+
+Inside it is ``make_env(...)`` with a batch of one, so the observation ([-1, 1]^5), the
+action ([-1, 1]^2, or ^1 with ``heading_only``), the reward and the episode ends are exactly
+those of the batched TorchRL env.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from gymnasium import spaces
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from rlctl.config import ConfigError, EnvSpec, RewardSpec, validate_env, validate_scenario
+from rlctl.controllers.safeguards import SAFEGUARD_FLAGS, SafeguardSpec
+from rlctl.envs.build import make_env
+from rlctl.sim.scenario import ScenarioSpec
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "conf" / "scenario"
+
+
+def _structured(schema: type, key: str, values: dict | None):
+    """``values`` merged over the ``schema`` defaults; unknown keys and bad types name ``key``."""
+    values = dict(values or {})
+    known = [f.name for f in fields(schema)]
+    for name in values:
+        if name not in known:
+            raise ConfigError(f"{key}.{name} is not a known key: allowed {known}")
+    try:
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(schema), values))
+    except OmegaConfBaseException as err:
+        raise ConfigError(f"{key}.{err.full_key}: {err.msg}") from err
+
+
+def load_scenario(name: str) -> ScenarioSpec:
+    """The scenario ``rlctl/conf/scenario/<name>.yaml`` as a ``ScenarioSpec``."""
+    path = SCENARIO_DIR / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+        raise ConfigError(f"scenario={name!r} is invalid: allowed one of {known}")
+    cfg = OmegaConf.load(path)
+    cfg.pop("defaults", None)
+    return _structured(ScenarioSpec, f"scenario.{name}", OmegaConf.to_container(cfg))
+
+
+class DroneFormationGymEnv(gymnasium.Env):
+    """A single drone joining its formation; see the module docstring.
+
+    ``env`` / ``reward`` override fields of ``EnvSpec`` / ``RewardSpec`` (``num_envs`` is
+    always 1). ``heading_only`` exposes a heading action and puts the safeguards on the action
+    path (the speed then comes from the speed safeguard). Actions are clipped to the action
+    space. ``reset(seed=s)`` reseeds the torch generator, so a seed fixes the episode.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        scenario: str = "train",
+        env: dict | None = None,
+        reward: dict | None = None,
+        heading_only: bool = False,
+        render_mode: str | None = None,
+    ):
+        if render_mode is not None:
+            raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None")
+        self.render_mode = render_mode
+        env_spec: EnvSpec = _structured(EnvSpec, "env", {"num_envs": 1, **(env or {})})
+        if env_spec.num_envs != 1:
+            raise ConfigError(f"env.num_envs={env_spec.num_envs!r} is invalid: allowed 1")
+        validate_env(env_spec)
+        sc = load_scenario(scenario)
+        validate_scenario(f"scenario.{scenario}", sc, env_spec)
+        self._env = make_env(
+            env_spec,
+            sc,
+            num_envs=1,
+            reward=_structured(RewardSpec, "reward", reward),
+            safeguards=SafeguardSpec() if heading_only else None,
+            heading_only=heading_only,
+        )
+        self._td = None
+        self.observation_space = spaces.Box(-1.0, 1.0, (5,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1 if heading_only else 2,), np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is None and self._td is None:
+            # Unseeded first reset: draw from Gymnasium's entropy-seeded np_random, so that
+            # unseeded copies (e.g. in a vector env) do not all fly the same episodes.
+            seed = int(self.np_random.integers(2**63))
+        if seed is not None:
+            self._env.set_seed(seed)
+        self._td = self._env.reset()
+        return self._obs(), self._info()
+
+    def step(self, action):
+        if self._td is None:
+            raise RuntimeError("call reset() before step()")
+        action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+        self._td.set("action", torch.from_numpy(action).reshape(1, -1))
+        self._td = self._env.step(self._td)["next"]
+        td = self._td
+        return (
+            self._obs(),
+            float(td["reward"]),
+            bool(td["terminated"]),
+            bool(td["truncated"]),
+            self._info(),
+        )
+
+    def _obs(self) -> np.ndarray:
+        # Clip the float rounding of the unit vector (|x| = 1 + 1e-7) back into the space.
+        return np.clip(self._td["observation"][0].numpy(), -1.0, 1.0).astype(np.float32)
+
+    def _info(self) -> dict[str, Any]:
+        td = self._td
+        info = {"distance": float(td["distance"]), "violation": bool(td["violation"])}
+        for key in SAFEGUARD_FLAGS:
+            if key in td:
+                info[key] = bool(td[key])
+        return info

@@ -1,0 +1,102 @@
+"""Tables of an evaluation: metrics.csv (one row per episode), summary.json and summary.md."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+from rlctl.evaluate.metrics import METRIC_COLUMNS
+from rlctl.io import atomic_write_text
+
+CSV_COLUMNS = ["scenario", "controller", "episode", "seed", *METRIC_COLUMNS]
+
+
+def write_metrics_csv(path: Path, rows: list[dict]) -> None:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: _fmt(row[k]) for k in CSV_COLUMNS})
+    atomic_write_text(path, buf.getvalue())
+
+
+def _fmt(value):
+    if isinstance(value, float):
+        return "" if math.isnan(value) else f"{value:.6g}"
+    return int(value) if isinstance(value, bool) else value
+
+
+def read_metrics_csv(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Per scenario, per controller: the paper's table entries."""
+    groups: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for row in rows:
+        groups[row["scenario"]][row["controller"]].append(row)
+    summary = {}
+    for scenario, by_controller in groups.items():
+        summary[scenario] = {}
+        for controller, episodes in by_controller.items():
+            n = len(episodes)
+            speeds = [float(r["approach_speed"]) for r in episodes]
+            joined = [float(r["time_to_join"]) for r in episodes if _truthy(r["success"])]
+            violating = sum(not _truthy(r["compliant"]) for r in episodes)
+            summary[scenario][controller] = {
+                "episodes": n,
+                "mean_approach_speed": sum(speeds) / n,
+                "compliant": violating == 0,
+                "violating_episodes": violating,
+                "success_rate": len(joined) / n,
+                "worst_time_to_join": max(joined) if len(joined) == n else None,
+                "mean_time_to_join": sum(joined) / len(joined) if joined else None,
+                "mean_zigzags": sum(float(r["zigzags"]) for r in episodes) / n,
+            }
+    return summary
+
+
+def _truthy(value) -> bool:
+    return value in (True, 1, "1", "True", "true")
+
+
+def write_summary(run_dir: Path, summary: dict) -> str:
+    atomic_write_text(run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+    text = summary_markdown(summary)
+    atomic_write_text(run_dir / "summary.md", text)
+    return text
+
+
+def summary_markdown(summary: dict) -> str:
+    """The paper's table style: controllers as columns, x where the constraint broke."""
+    out = []
+    for scenario, by_controller in summary.items():
+        names = list(by_controller)
+        n = next(iter(by_controller.values()))["episodes"]
+        out.append(f"### {scenario} ({n} episodes)\n")
+        out.append("| metric | " + " | ".join(names) + " |")
+        out.append("|---" * (len(names) + 1) + "|")
+        cells = {
+            "mean approach speed (m/s)": lambda s: (
+                f"{s['mean_approach_speed']:.1f}"
+                if s["compliant"]
+                else f"× ({s['mean_approach_speed']:.1f})"
+            ),
+            "episodes breaking d_swarm·d_drone ≥ 0": lambda s: str(s["violating_episodes"]),
+            "joined": lambda s: f"{100 * s['success_rate']:.1f} %",
+            "worst-case time to join (s)": lambda s: (
+                f"{s['worst_time_to_join']:.0f}" if s["worst_time_to_join"] is not None else "—"
+            ),
+            "mean zigzags": lambda s: f"{s['mean_zigzags']:.1f}",
+        }
+        for label, cell in cells.items():
+            out.append(f"| {label} | " + " | ".join(cell(by_controller[c]) for c in names) + " |")
+        out.append("")
+    out.append("× = the direction constraint broke in at least one episode (value in brackets).")
+    out.append("— = at least one episode did not join within the time limit.")
+    return "\n".join(out) + "\n"

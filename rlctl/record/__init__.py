@@ -1,0 +1,1 @@
+"""Recordings of evaluation runs: rerun ``.rrd`` files and report figures."""

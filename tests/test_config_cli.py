@@ -1,0 +1,130 @@
+"""Config validation, the Hydra CLI, determinism and atomic outputs of ``rlctl eval``."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra.errors import ConfigCompositionException
+from omegaconf.errors import ConfigKeyError, ValidationError
+
+from rlctl.config import ConfigError, to_eval_config
+from rlctl.evaluate import job
+from rlctl.evaluate.job import run_eval
+from rlctl.io import atomic_path
+
+from .conftest import compose_raw, eval_config
+
+RLCTL = str(Path(sys.executable).parent / "rlctl")
+TINY = ["episodes=6", "scenarios=[spawn_ahead,catch_up]", "record.episodes=1", "progress=false"]
+
+
+@pytest.mark.parametrize(
+    ("override", "key", "allowed"),
+    [
+        ("env.v_min=250", "env.v_min", "< env.v_max"),
+        ("env.dt=0", "env.dt", "> 0"),
+        ("env.dt=-1", "env.dt", "> 0"),
+        ("controllers=[]", "controllers", "non-empty"),
+        ("scenarios=[nowhere]", "scenarios", "one of"),
+        ("controllers=[proportional,magic]", "controllers", "one of"),
+        ("scenario.spawn_ahead.lateral=[5,1]", "scenario.spawn_ahead.lateral", "low <= high"),
+        ("scenario.train.swarm.turn_radius=[100,200]", "turn_radius", "[653"),
+    ],
+)
+def test_bad_values_fail_naming_key_value_and_range(override, key, allowed):
+    with pytest.raises(ConfigError) as err:
+        to_eval_config(compose_raw([override]))
+    message = str(err.value)
+    assert key in message and allowed in message
+    assert override.split("=", 1)[1].strip("[]").split(",")[-1] in message
+
+
+def test_unknown_key_and_wrong_type_fail_naming_the_key():
+    with pytest.raises((ConfigCompositionException, ConfigKeyError)) as err:
+        compose_raw(["env.warp_drive=1"])
+    assert "warp_drive" in str(err.value) + str(err.value.__cause__)
+    with pytest.raises((ConfigCompositionException, ValidationError)) as err:
+        compose_raw(["env.dt=fast"])
+    assert "env.dt" in str(err.value) + str(err.value.__cause__)
+
+
+def test_cli_rejects_bad_input_before_any_work(tmp_path):
+    run = subprocess.run(
+        [RLCTL, "eval", "env.v_min=300", f"hydra.run.dir={tmp_path / 'run'}"],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode != 0
+    assert "env.v_min=300.0" in run.stderr
+    assert not (tmp_path / "run" / "metrics.csv").exists()
+
+
+def test_cli_writes_the_run_directory(tmp_path):
+    out = tmp_path / "run"
+    run = subprocess.run(
+        [RLCTL, "eval", *TINY, f"hydra.run.dir={out}"], capture_output=True, text=True
+    )
+    assert run.returncode == 0, run.stderr
+    for name in ("metrics.csv", "summary.json", "summary.md", "approach_speed.png", "eval.rrd"):
+        assert (out / name).stat().st_size > 0, name
+    assert (out / ".hydra" / "config.yaml").exists()
+    assert "spawn_ahead" in run.stdout and "mean approach speed" in run.stdout
+    header = (out / "metrics.csv").read_text().splitlines()[0]
+    assert header == (
+        "scenario,controller,episode,seed,approach_speed,success,time_to_join,"
+        "direction_violations,compliant,final_distance,zigzags,steps"
+    )
+
+
+def test_cli_cfg_job_and_multirun(tmp_path):
+    shown = subprocess.run(
+        [RLCTL, "eval", "--cfg", "job", "seed=7"], capture_output=True, text=True
+    )
+    assert shown.returncode == 0 and "seed: 7" in shown.stdout
+    sweep = tmp_path / "sweep"
+    run = subprocess.run(
+        [RLCTL, "eval", "-m", *TINY, "record.episodes=0", "seed=0,1", f"hydra.sweep.dir={sweep}"],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+    assert (sweep / "0" / "metrics.csv").exists() and (sweep / "1" / "metrics.csv").exists()
+
+
+def test_same_config_and_seed_give_identical_metrics(tmp_path):
+    cfg = eval_config(*TINY, "record.episodes=0", "controllers=[random+safeguards,pursuit]")
+    run_eval(cfg, tmp_path / "a")
+    run_eval(
+        eval_config(*TINY, "record.episodes=0", "controllers=[random+safeguards,pursuit]"),
+        tmp_path / "b",
+    )
+    other = eval_config(
+        *TINY, "record.episodes=0", "controllers=[random+safeguards,pursuit]", "seed=1"
+    )
+    run_eval(other, tmp_path / "c")
+    a, b, c = ((tmp_path / d / "metrics.csv").read_text() for d in "abc")
+    assert a == b
+    assert a != c
+
+
+def test_interrupted_eval_leaves_no_half_written_tables(tmp_path, monkeypatch):
+    def crash(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(job, "write_summary", crash)
+    with pytest.raises(KeyboardInterrupt):
+        run_eval(eval_config(*TINY, "record.episodes=0"), tmp_path)
+    assert not (tmp_path / "summary.json").exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_atomic_path_keeps_the_old_file_on_failure(tmp_path):
+    target = tmp_path / "metrics.csv"
+    target.write_text("old")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("killed")
+    assert target.read_text() == "old"
+    assert os.listdir(tmp_path) == ["metrics.csv"]

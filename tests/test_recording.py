@@ -1,0 +1,205 @@
+"""The rerun recording of an evaluation: layout, row counts, events, a verified file."""
+
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from rerun.chunk import RrdReader
+
+from rlctl.evaluate.runner import EpisodeBatch, evaluate
+from rlctl.record.rerun_log import (
+    APP_ID,
+    episode_path,
+    recording_id,
+    rising_edges,
+    write_eval_recording,
+    zigzag_steps,
+)
+
+from .conftest import eval_config
+
+RUN_ID = "eval/test-recording"
+PROPERTIES = {"config": "seed: 0\nepisodes: 4\n", "seed": "0"}
+MAP = ["swarm", "set_point", "drone", "heading", "zigzags"]
+SERIES = ["distance", "speed", "rel_heading_deg"]
+
+
+@pytest.fixture(scope="module")
+def evaluation():
+    cfg = eval_config(
+        "episodes=4",
+        "record.episodes=2",
+        "scenarios=[spawn_ahead]",
+        "controllers=[proportional,random+safeguards]",
+    )
+    _, recorded = evaluate(cfg)
+    return cfg, recorded
+
+
+@pytest.fixture(scope="module")
+def rrd(evaluation, tmp_path_factory):
+    cfg, recorded = evaluation
+    path = tmp_path_factory.mktemp("rec") / "eval.rrd"
+    write_eval_recording(
+        path,
+        recorded,
+        run_id=RUN_ID,
+        properties=PROPERTIES,
+        dt=cfg.env.dt,
+        zigzag_threshold_deg=cfg.zigzag_threshold,
+    )
+    return path
+
+
+@pytest.fixture(scope="module")
+def chunks(rrd):
+    """Temporal and static record batches per entity path."""
+    temporal, static = defaultdict(list), defaultdict(list)
+    for chunk in RrdReader(rrd).store().stream():
+        (static if chunk.is_static else temporal)[chunk.entity_path].append(chunk.to_record_batch())
+    return temporal, static
+
+
+def _column(batches, name):
+    return [v for b in batches for v in b.column(name).to_pylist()]
+
+
+def _episodes(recorded):
+    for (scenario, controller), batch in recorded.items():
+        for k, length in enumerate(batch.lengths.tolist()):
+            yield episode_path(scenario, controller, k), batch, k, length
+
+
+def test_file_verifies_and_replaces_atomically(rrd):
+    rerun = Path(sys.executable).with_name("rerun")
+    result = subprocess.run([rerun, "rrd", "verify", rrd], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert [p.name for p in rrd.parent.iterdir()] == ["eval.rrd"]  # no temporary left
+    reader = RrdReader(rrd)
+    (recording,) = reader.recordings()
+    assert recording.application_id == APP_ID
+    assert recording.recording_id == str(recording_id(RUN_ID))
+    assert recording_id(RUN_ID) == recording_id(RUN_ID) != recording_id("eval/other")
+    assert reader.blueprints(), "default blueprint missing"
+
+
+def test_entity_layout(evaluation, rrd):
+    _, recorded = evaluation
+    paths = set(RrdReader(rrd).store().schema().entity_paths())
+    assert {"/properties/config", "/properties/seed"} <= paths
+    escaped = episode_path("spawn_ahead", "random+safeguards", 1)
+    assert escaped == r"/runs/spawn_ahead/random\+safeguards/ep1"
+    for base, _, _, _ in _episodes(recorded):
+        for name in MAP:
+            assert f"{base}/map/{name}" in paths
+        for name in SERIES:
+            assert f"{base}/series/{name}" in paths
+    safeguarded = [p for p in paths if p.endswith("/events/safeguards")]
+    assert safeguarded and all("safeguards/ep" in p for p in safeguarded)
+
+
+def test_series_cover_each_episode_exactly(evaluation, chunks):
+    cfg, recorded = evaluation
+    temporal, static = chunks
+    for base, batch, k, length in _episodes(recorded):
+        for name in SERIES:
+            batches = temporal[f"{base}/series/{name}"]
+            steps = _column(batches, "step")
+            assert steps == list(range(length + 1))
+            seconds = [t.total_seconds() for t in _column(batches, "sim_time")]
+            np.testing.assert_allclose(seconds, np.arange(length + 1) * cfg.env.dt)
+        distance = [v[0] for v in _column(temporal[f"{base}/series/distance"], "Scalars:scalars")]
+        np.testing.assert_allclose(distance, batch.traces["distance"][: length + 1, k], rtol=1e-6)
+        (strip,) = _column(static[f"{base}/map/drone"], "LineStrips2D:strips")[0]
+        assert len(strip) == length + 1
+        assert not temporal[f"{base}/map/drone"], "paths are static"
+
+
+def test_zigzags_and_violations_match_metrics(evaluation, chunks):
+    _, recorded = evaluation
+    temporal, static = chunks
+    for base, batch, k, _ in _episodes(recorded):
+        (points,) = _column(static[f"{base}/map/zigzags"], "Points2D:positions")
+        assert len(points) == batch.metrics["zigzags"][k].item()
+        violations = len(_column(temporal[f"{base}/events/violation"], "step"))
+        assert violations == batch.metrics["direction_violations"][k].item()
+
+
+def test_safeguard_events_at_rising_edges(evaluation, chunks):
+    _, recorded = evaluation
+    temporal, _ = chunks
+    batch = recorded[("spawn_ahead", "random+safeguards")]
+    for k, length in enumerate(batch.lengths.tolist()):
+        expected = sorted(
+            s
+            for key in ("safeguard_direction", "safeguard_speed", "safeguard_convergence")
+            for s in rising_edges(batch.traces[key][:length, k].numpy()).tolist()
+        )
+        events = temporal[
+            f"{episode_path('spawn_ahead', 'random+safeguards', k)}/events/safeguards"
+        ]
+        assert expected, "the random controller should trip its safeguards"
+        assert _column(events, "step") == expected
+        assert all(t[0].endswith("safeguard on") for t in _column(events, "TextLog:text"))
+    for k in range(2):
+        assert not temporal[f"{episode_path('spawn_ahead', 'proportional', k)}/events/safeguards"]
+
+
+def test_properties_are_static_text(chunks):
+    _, static = chunks
+    for name, value in PROPERTIES.items():
+        assert _column(static[f"/properties/{name}"], "TextDocument:text") == [[value]]
+    run = static["/__properties/run"]
+    assert _column(run, "config") == [[PROPERTIES["config"]]]
+
+
+def test_zigzag_rule_uses_hysteresis():
+    deg = np.radians([0, 10, 3, -3, -10, -2, 12, 4, 20])
+    # side: 0, +, +, +, -, -, +, +, +  -> flips at rows 4 and 6
+    assert zigzag_steps(deg, 5.0).tolist() == [4, 6]
+    assert zigzag_steps(np.radians([-10, 10]), 5.0).tolist() == [1]
+    assert zigzag_steps(np.radians([1.0, 4.0]), 5.0).tolist() == []
+
+
+def test_rising_edges():
+    flags = np.array([1, 1, 0, 1, 0, 0, 1], dtype=bool)
+    assert rising_edges(flags).tolist() == [0, 3, 6]
+    assert rising_edges(np.zeros(3, dtype=bool)).tolist() == []
+
+
+def test_padding_after_an_episode_is_dropped(tmp_path):
+    """Rows past ``length`` (and safeguard rows past the last action) leave no trace."""
+    rows, n = 7, 2
+    traces = {k: torch.zeros(rows, n, 2) for k in ("drone_pos", "set_pos", "swarm_pos")}
+    traces |= {k: torch.zeros(rows, n) for k in ("drone_heading", "rel_heading", "speed")}
+    traces["distance"] = torch.arange(rows * n, dtype=torch.float32).reshape(rows, n)
+    traces["violation"] = torch.zeros(rows, n, 1, dtype=torch.bool)
+    traces["violation"][[2, 5], 0] = True  # row 5 is padding for episode 0
+    traces["violation"][6, 1] = True
+    traces["safeguard_speed"] = torch.zeros(rows, n, dtype=torch.bool)
+    traces["safeguard_speed"][:, 0] = torch.tensor([0, 1, 1, 1, 0, 1, 1], dtype=torch.bool)
+    batch = EpisodeBatch(metrics={}, traces=traces, lengths=torch.tensor([3, 6]))
+    path = tmp_path / "eval.rrd"
+    path.write_bytes(b"stale")
+    kw = dict(run_id="eval/synthetic", properties={}, dt=0.5, zigzag_threshold_deg=5.0)
+    write_eval_recording(path, {("s", "c"): batch}, **kw)
+
+    temporal = defaultdict(list)
+    for chunk in RrdReader(path).store().stream():
+        if not chunk.is_static:
+            temporal[chunk.entity_path].append(chunk.to_record_batch())
+    assert _column(temporal["/runs/s/c/ep0/series/speed"], "step") == [0, 1, 2, 3]
+    assert _column(temporal["/runs/s/c/ep1/series/speed"], "step") == list(range(7))
+    seconds = [
+        t.total_seconds() for t in _column(temporal["/runs/s/c/ep1/series/speed"], "sim_time")
+    ]
+    assert seconds == [0.5 * s for s in range(7)]
+    assert _column(temporal["/runs/s/c/ep0/events/violation"], "step") == [2]
+    assert _column(temporal["/runs/s/c/ep1/events/violation"], "step") == [6]
+    assert _column(temporal["/runs/s/c/ep0/events/safeguards"], "step") == [1]
+    assert not temporal["/runs/s/c/ep1/events/safeguards"]
+    assert [p.name for p in tmp_path.iterdir()] == ["eval.rrd"]

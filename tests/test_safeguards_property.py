@@ -1,0 +1,82 @@
+"""Property: with the safeguards, any policy joins compliantly, on any scenario and physics."""
+
+import copy
+import math
+
+import torch
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from rlctl.config import EnvSpec, validate_env, validate_scenario
+from rlctl.controllers.registry import make_controller, with_safeguards
+from rlctl.envs.build import make_env
+from rlctl.evaluate.runner import run_episodes
+
+from .conftest import eval_config
+
+CFG = eval_config()
+SCENARIOS = ["train", "catch_up", "spawn_ahead", "full_trajectory", "out_of_domain", "close_up"]
+
+
+class Constant(nn.Module):
+    """An adversarial constant command."""
+
+    def __init__(self, action):
+        super().__init__()
+        self.action = torch.tensor(action)
+
+    def forward(self, speed):
+        return self.action.expand(*speed.shape, 2)
+
+
+physics = st.fixed_dictionaries(
+    {
+        "swarm_speed": st.floats(100.0, 180.0),
+        "v_min_frac": st.floats(0.4, 0.8),
+        "v_max_frac": st.floats(1.2, 1.6),
+        "a_max": st.floats(5.0, 20.0),
+        "a_lat_max": st.floats(30.0, 60.0),
+    }
+)
+policies = st.one_of(
+    st.just("random"),
+    st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
+    st.sampled_from([(1.0, 1.0), (-1.0, -1.0), (0.5, 1.0), (-0.45, -1.0), (0.44, 1.0)]),
+)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenario=st.sampled_from(SCENARIOS), phys=physics, policy=policies, seed=st.integers(0, 99))
+def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, policy, seed):
+    vs = phys["swarm_speed"]
+    env_spec = EnvSpec(
+        swarm_speed=vs,
+        v_min=vs * phys["v_min_frac"],
+        v_max=vs * phys["v_max_frac"],
+        a_max=phys["a_max"],
+        a_lat_max=phys["a_lat_max"],
+        max_steps=4000,
+    )
+    sc = copy.deepcopy(CFG.scenario[scenario])
+    validate_env(env_spec)
+    # the swarm must stay followable with these physics: widen turns when needed
+    r_min = vs**2 / env_spec.a_lat_max
+    sc.swarm.turn_radius = [
+        max(sc.swarm.turn_radius[0], r_min),
+        max(sc.swarm.turn_radius[1], r_min),
+    ]
+    sc.max_steps = 4000
+    validate_scenario("scenario", sc, env_spec)
+    env = make_env(env_spec, sc, num_envs=32, seed=seed)
+    lim = env.base_env.limits
+    if policy == "random":
+        guarded = make_controller("random+safeguards", lim, CFG.control, CFG.safeguards, seed)
+    else:
+        inner = TensorDictModule(Constant(policy), in_keys=["speed"], out_keys=["action"])
+        guarded = with_safeguards(inner, lim, CFG.control, CFG.safeguards)
+    batch = run_episodes(env, guarded, zigzag_threshold=5.0)
+    assert batch.metrics["success"].all(), (scenario, policy, batch.metrics["final_distance"])
+    assert (batch.metrics["direction_violations"] == 0).all()
+    assert not math.isnan(batch.metrics["approach_speed"].sum().item())
