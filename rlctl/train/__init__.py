@@ -1,0 +1,1 @@
+"""Training: SAC (and PPO) over the batched env, composed from YAML."""
