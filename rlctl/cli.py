@@ -23,7 +23,32 @@ def eval_app(cfg: DictConfig) -> float:
     return sum(speeds) / len(speeds)
 
 
-COMMANDS = {"eval": eval_app}
+@hydra.main(version_base=None, config_path="conf", config_name="train")
+def train_app(cfg: DictConfig) -> float:
+    from omegaconf import OmegaConf
+
+    from rlctl.train.loop import train
+    from rlctl.train.schema import validate_train
+
+    train_cfg = OmegaConf.to_object(cfg)
+    validate_train(train_cfg)
+    summary = train(train_cfg, Path(HydraConfig.get().runtime.output_dir))
+    return summary.get("spawn_ahead", {}).get("rl", {}).get("mean_approach_speed", float("nan"))
+
+
+COMMANDS = {"eval": eval_app, "train": train_app}
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+def _search_path_override() -> list[str]:
+    """Let Hydra find ``experiments/experiment/*.yaml`` (repo checkout or the current dir)."""
+    dirs = [p for p in (Path.cwd() / "experiments", EXPERIMENTS) if p.is_dir()]
+    if not dirs or any(a.startswith("hydra.searchpath") for a in sys.argv):
+        return []
+    unique = list(dict.fromkeys(str(p) for p in dirs))
+    return ["hydra.searchpath=[" + ",".join(f"file://{p}" for p in unique) + "]"]
+
+
 USAGE = f"usage: rlctl {{{','.join(COMMANDS)}}} [hydra overrides]  (rlctl eval --help)"
 
 
@@ -33,6 +58,7 @@ def main() -> None:
         raise SystemExit(2)
     command = sys.argv.pop(1)
     sys.argv[0] = f"rlctl {command}"
+    sys.argv += _search_path_override()
     COMMANDS[command]()
 
 

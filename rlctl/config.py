@@ -77,12 +77,25 @@ class EvalConfig:
     """Heading sign changes count as a zigzag only beyond +-threshold degrees."""
     record: RecordSpec = field(default_factory=RecordSpec)
     progress: bool = True
+    policy: str | None = None
+    """Trained policy (policy file or training run directory) for the ``rl`` controller."""
 
 
 def register_schemas() -> None:
+    from rlctl.train import schema as ts
+
     cs = ConfigStore.instance()
     cs.store(name="eval_schema", node=EvalConfig)
+    cs.store(name="train_schema", node=ts.TrainConfig)
     for group, node in [
+        ("variant", ts.VariantSpec),
+        ("algo", ts.AlgoSpec),
+        ("model", ts.ModelSpec),
+        ("collector", ts.CollectorSpec),
+        ("replay_buffer", ts.ReplayBufferSpec),
+        ("optim", ts.OptimSpec),
+        ("logger", ts.LoggerSpec),
+        ("train_eval", ts.TrainEvalSpec),
         ("env", EnvSpec),
         ("control", ControlSpec),
         ("safeguards", SafeguardSpec),
@@ -168,12 +181,19 @@ def validate_eval(cfg: EvalConfig) -> None:
     )
     for name in cfg.scenarios:
         _require(name in cfg.scenario, "scenarios", name, f"one of {sorted(cfg.scenario)}")
-    allowed = known_controllers()
+    allowed = [*known_controllers(), "rl"]
     _require(
         len(cfg.controllers) > 0, "controllers", cfg.controllers, f"a non-empty list of {allowed}"
     )
     for name in cfg.controllers:
         _require(name in allowed, "controllers", name, f"one of {allowed}")
+    if "rl" in cfg.controllers:
+        _require(
+            cfg.policy is not None,
+            "policy",
+            cfg.policy,
+            "a policy file or run directory when controllers include rl",
+        )
     _require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
     _require(cfg.record.episodes >= 0, "record.episodes", cfg.record.episodes, ">= 0")
     _require(cfg.zigzag_threshold >= 0, "zigzag_threshold", cfg.zigzag_threshold, ">= 0 degrees")

@@ -20,6 +20,12 @@ def run_eval(
     """Validate, evaluate, write metrics/summary/plots/recording; return the summary."""
     eval_cfg = cfg if isinstance(cfg, EvalConfig) else to_eval_config(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
+    if "rl" in eval_cfg.controllers and "rl" not in (policies or {}):
+        from rlctl.controllers.rl import load_rl_controller
+
+        path, limits = eval_cfg.policy, eval_cfg.env.limits()
+        load_rl_controller(path, limits)  # fail before any work on a bad file
+        policies = {**(policies or {}), "rl": lambda s, seed: load_rl_controller(path, limits)[0]}
     rows, recorded = evaluate(eval_cfg, policies)
     write_metrics_csv(run_dir / "metrics.csv", rows)
     summary = summarize(rows)

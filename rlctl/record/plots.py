@@ -37,3 +37,32 @@ def approach_speed_boxplot(path: Path, rows: list[dict]) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
+
+
+def learning_curve(path: Path, train_csv: Path) -> None:
+    """Episode reward and periodic eval approach speed against frames."""
+    import csv
+
+    with open(train_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
+    fig, (ax_r, ax_e) = plt.subplots(1, 2, figsize=(10, 3.6))
+    frames = [int(r["frames"]) for r in rows if r["episode_reward"]]
+    ax_r.plot(frames, [float(r["episode_reward"]) for r in rows if r["episode_reward"]], lw=1)
+    ax_r.set_xlabel("frames")
+    ax_r.set_ylabel("reward per finished episode")
+    evals = [r for r in rows if r["eval_approach_speed"]]
+    ax_e.plot(
+        [int(r["frames"]) for r in evals],
+        [float(r["eval_approach_speed"]) for r in evals],
+        marker="o",
+    )
+    ax_e.set_xlabel("frames")
+    ax_e.set_ylabel(
+        f"eval approach speed (m/s){' — ' + evals[0]['eval_scenario'] if evals else ''}"
+    )
+    for ax in (ax_r, ax_e):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,2 @@
+defaults: [logger_schema, _self_]
+backend: csv

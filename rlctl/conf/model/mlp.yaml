@@ -1,0 +1,3 @@
+defaults: [model_schema, _self_]
+hidden: [128, 128]
+activation: relu

@@ -1,0 +1,2 @@
+defaults: [replay_buffer_schema, _self_]
+size: 300000

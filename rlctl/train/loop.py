@@ -1,0 +1,278 @@
+"""The SAC training loop: collect with many envs, update at a fixed update-to-data ratio.
+
+Read top to bottom like CleanRL: build, (resume), then one iteration per collected batch:
+extend the buffer, update, log, evaluate, checkpoint.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+from omegaconf import OmegaConf
+from tqdm import tqdm
+
+from rlctl.config import EvalConfig, RecordSpec
+from rlctl.controllers.rl import rl_controller
+from rlctl.evaluate.report import summarize
+from rlctl.evaluate.runner import evaluate
+from rlctl.io import atomic_write_text
+from rlctl.train import checkpoint as ckpt
+from rlctl.train.builders import (
+    STORED_KEYS,
+    make_actor,
+    make_collector,
+    make_optimizers,
+    make_qvalue,
+    make_replay_buffer,
+    make_sac_loss,
+    make_train_env,
+)
+from rlctl.train.schema import TrainConfig
+
+CSV_FIELDS = [
+    "frames",
+    "updates",
+    "loss_actor",
+    "loss_qvalue",
+    "loss_alpha",
+    "alpha",
+    "entropy",
+    "episode_reward",
+    "episodes",
+    "eval_scenario",
+    "eval_approach_speed",
+    "eval_compliant",
+    "wall_time",
+]
+
+
+def eval_config(cfg: TrainConfig, scenarios, controllers, episodes, record=0) -> EvalConfig:
+    return EvalConfig(
+        env=cfg.env,
+        control=cfg.control,
+        safeguards=cfg.safeguards,
+        reward=cfg.reward,
+        scenario=cfg.scenario,
+        scenarios=list(scenarios),
+        controllers=list(controllers),
+        episodes=episodes,
+        seed=cfg.seed,
+        zigzag_threshold=cfg.zigzag_threshold,
+        record=RecordSpec(episodes=record),
+        progress=False,
+    )
+
+
+def evaluate_actor(cfg: TrainConfig, actor, scenarios, episodes) -> dict:
+    """Mean approach speed and compliance of the deterministic actor per scenario."""
+    policies = {"rl": lambda scenario, seed: rl_controller(actor, cfg, cfg.env.limits())}
+    rows, _ = evaluate(eval_config(cfg, scenarios, ["rl"], episodes), policies)
+    return {s: v["rl"] for s, v in summarize(rows).items()}
+
+
+class TrainCsv:
+    """train.csv, one row per batch; on resume it is cut back to the checkpoint's frames."""
+
+    def __init__(self, path: Path, resume_frames: int | None):
+        self.path = path
+        rows = []
+        if resume_frames is not None and path.exists():
+            with open(path, newline="") as f:
+                rows = [r for r in csv.DictReader(f) if int(r["frames"]) <= resume_frames]
+        self.rows = rows
+        self._flush()
+
+    def append(self, row: dict) -> None:
+        self.rows.append({k: row.get(k, "") for k in CSV_FIELDS})
+        self._flush()
+
+    def _flush(self) -> None:
+        lines = [",".join(CSV_FIELDS)]
+        lines += [",".join(str(r[k]) for k in CSV_FIELDS) for r in self.rows]
+        atomic_write_text(self.path, "\n".join(lines) + "\n")
+
+
+class EpisodeReturns:
+    """Undiscounted return of each env's running episode; hands back those that end."""
+
+    def __init__(self, num_envs: int):
+        self.running = torch.zeros(num_envs)
+
+    def add_batch(self, reward: torch.Tensor, done: torch.Tensor) -> list[float]:
+        finished = []
+        reward, done = reward.reshape(*reward.shape[:2]), done.reshape(*done.shape[:2])
+        for t in range(reward.shape[1]):
+            self.running += reward[:, t]
+            ended = done[:, t]
+            finished += self.running[ended].tolist()
+            self.running[ended] = 0.0
+        return finished
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def train(cfg: TrainConfig, run_dir: Path) -> dict:
+    """Train, checkpoint, evaluate; returns the final evaluation summary."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    # what defines the run: the config without the way it was launched
+    config_yaml = OmegaConf.to_yaml(OmegaConf.structured(replace(cfg, resume=None, progress=True)))
+    torch.manual_seed(cfg.seed)
+    env = make_train_env(cfg)
+    actor, qvalue = make_actor(cfg, env), make_qvalue(cfg, env)
+    with torch.no_grad():  # materialise lazy shapes
+        actor(env.reset())
+    loss, target = make_sac_loss(cfg, actor, qvalue, env)
+    optims = make_optimizers(cfg, loss)
+    rb = make_replay_buffer(cfg)
+    frames = updates = 0
+    best = -math.inf
+    wall0 = 0.0
+
+    resume_from = ckpt.latest_checkpoint(Path(cfg.resume)) if cfg.resume else None
+    if cfg.resume and resume_from is None:
+        raise ckpt.CheckpointError(f"resume={cfg.resume}: no checkpoints/latest in it")
+    if resume_from is not None:
+        state = ckpt.load_checkpoint(resume_from)
+        if state["config"] != config_yaml:
+            raise ckpt.CheckpointError(
+                f"resume={cfg.resume}: its config differs from this run's; resume with the "
+                "same overrides (see its .hydra/overrides.yaml)"
+            )
+        loss.load_state_dict(state["loss"])
+        for name, opt in optims.items():
+            opt.load_state_dict(state["optim"][name])
+        rb.loads(resume_from / "replay_buffer")
+        frames, updates, best, wall0 = (
+            state["frames"],
+            state["updates"],
+            state["best"],
+            state["wall"],
+        )
+        torch.set_rng_state(state["torch_rng"])
+        env.base_env.rng.set_state(state["env_rng"])
+    log = TrainCsv(run_dir / "train.csv", frames if resume_from else None)
+
+    remaining = cfg.collector.total_frames - frames
+    if remaining > 0:
+        collector = make_collector(
+            cfg, env, actor, remaining, max(0, cfg.collector.init_random_frames - frames)
+        )
+        collector.set_seed(cfg.seed + frames)
+        bar = tqdm(
+            total=cfg.collector.total_frames,
+            initial=frames,
+            unit="frame",
+            disable=not cfg.progress,
+            desc="train",
+        )
+        start = time.perf_counter() - wall0
+        next_eval = (frames // cfg.eval.interval_frames + 1) * cfg.eval.interval_frames
+        next_ckpt = (frames // cfg.checkpoint_interval + 1) * cfg.checkpoint_interval
+        last_eval = ""
+        returns = EpisodeReturns(cfg.collector.num_envs)
+        for data in collector:
+            t0, row_updates_before = time.perf_counter(), updates
+            n = data.numel()
+            frames += n
+            flat = data.reshape(-1)
+            rb.extend(flat.select(*STORED_KEYS))
+            row = {"frames": frames}
+            if frames >= cfg.collector.init_random_frames:
+                n_updates = max(1, round(cfg.algo.utd_ratio * n))
+                sums = {}
+                for _ in range(n_updates):
+                    out = loss(rb.sample())
+                    total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+                    for opt in optims.values():
+                        opt.zero_grad()
+                    total.backward()
+                    for opt in optims.values():
+                        opt.step()
+                    target.step()
+                    for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy"):
+                        sums[k] = sums.get(k, 0.0) + out[k].item()
+                updates += n_updates
+                row.update({k: _fmt(v / n_updates) for k, v in sums.items()})
+            finished = returns.add_batch(data["next", "reward"], data["next", "done"])
+            row["updates"] = updates
+            row["episodes"] = len(finished)
+            if finished:
+                row["episode_reward"] = _fmt(sum(finished) / len(finished))
+            if frames >= next_eval or frames >= cfg.collector.total_frames:
+                next_eval += cfg.eval.interval_frames
+                result = evaluate_actor(cfg, actor, cfg.eval.scenarios, cfg.eval.episodes)
+                head = cfg.eval.scenarios[0]
+                row.update(
+                    eval_scenario=head,
+                    eval_approach_speed=_fmt(result[head]["mean_approach_speed"]),
+                    eval_compliant=int(result[head]["compliant"]),
+                )
+                last_eval = f"{head} {result[head]['mean_approach_speed']:.1f} m/s"
+                score = (
+                    result[head]["mean_approach_speed"] if result[head]["compliant"] else -math.inf
+                )
+                if score > best:
+                    best = score
+                    ckpt.save_policy(
+                        run_dir / "best_policy.pt",
+                        actor_state=actor.state_dict(),
+                        config_yaml=config_yaml,
+                        info={"frames": frames, "eval": result},
+                    )
+            row["wall_time"] = _fmt(time.perf_counter() - start)
+            log.append(row)
+            collector.update_policy_weights_()
+            bar.update(n)
+            rate = (updates - row_updates_before) / max(time.perf_counter() - t0, 1e-9)
+            bar.set_postfix_str(f"updates {updates} ({rate:.0f}/s) eval {last_eval}")
+            if frames >= next_ckpt or frames >= cfg.collector.total_frames:
+                next_ckpt += cfg.checkpoint_interval
+                ckpt.save_checkpoint(
+                    run_dir,
+                    frames,
+                    {
+                        "config": config_yaml,
+                        "loss": loss.state_dict(),
+                        "optim": {k: o.state_dict() for k, o in optims.items()},
+                        "frames": frames,
+                        "updates": updates,
+                        "best": best,
+                        "wall": time.perf_counter() - start,
+                        "torch_rng": torch.get_rng_state(),
+                        "env_rng": env.base_env.rng.get_state(),
+                    },
+                    rb,
+                )
+        collector.shutdown()
+        bar.close()
+    ckpt.save_policy(
+        run_dir / "policy.pt",
+        actor_state=actor.state_dict(),
+        config_yaml=config_yaml,
+        info={"frames": frames},
+    )
+    from rlctl.record.plots import learning_curve
+
+    learning_curve(run_dir / "learning_curve.png", run_dir / "train.csv")
+    return final_evaluation(cfg, run_dir)
+
+
+def final_evaluation(cfg: TrainConfig, run_dir: Path) -> dict:
+    """An ``rlctl eval`` of the best (else last) policy against the baselines, in run_dir/eval."""
+    from rlctl.controllers.rl import load_rl_controller
+    from rlctl.evaluate.job import run_eval
+
+    def factory(scenario, seed):
+        return load_rl_controller(run_dir, cfg.env.limits())[0]
+
+    ecfg = eval_config(
+        cfg, cfg.eval.final_scenarios, cfg.eval.final_controllers, cfg.eval.final_episodes, record=2
+    )
+    return run_eval(replace(ecfg, progress=cfg.progress), run_dir / "eval", {"rl": factory})

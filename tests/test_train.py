@@ -1,0 +1,139 @@
+"""`rlctl train`: the pipeline end to end on a tiny budget, resume, determinism, bad files."""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from rlctl.controllers.rl import load_rl_controller
+from rlctl.sim.physics import FlightLimits
+from rlctl.train.checkpoint import CheckpointError, load_policy_file
+
+RLCTL = str(Path(sys.executable).parent / "rlctl")
+TINY = [
+    "collector.num_envs=16",
+    "collector.frames_per_batch=256",
+    "collector.total_frames=1024",
+    "collector.init_random_frames=256",
+    "algo.batch_size=64",
+    "model.hidden=[32,32]",
+    "eval.interval_frames=512",
+    "eval.episodes=4",
+    "eval.scenarios=[spawn_ahead]",
+    "eval.final_episodes=4",
+    "eval.final_scenarios=[spawn_ahead]",
+    "eval.final_controllers=[rl,proportional]",
+    "checkpoint_interval=256",
+    "scenario.spawn_ahead.max_steps=40",
+    "scenario.train.max_steps=60",
+    "progress=false",
+]
+
+
+def _train(run_dir, *extra, check=True):
+    cmd = [RLCTL, "train", *TINY, *extra, f"hydra.run.dir={run_dir}"]
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    if check:
+        assert run.returncode == 0, run.stderr[-3000:]
+    return run
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("train") / "run"
+    _train(run_dir, "experiment=sac_heading_safeguards")
+    return run_dir
+
+
+def test_training_writes_its_run_directory(trained):
+    for name in ("train.csv", "learning_curve.png", "policy.pt", "best_policy.pt"):
+        assert (trained / name).stat().st_size > 0, name
+    for name in ("metrics.csv", "summary.md", "approach_speed.png", "eval.rrd"):
+        assert (trained / "eval" / name).exists(), name
+    rows = (trained / "train.csv").read_text().splitlines()
+    assert rows[0].startswith("frames,updates,loss_actor")
+    assert [int(r.split(",")[0]) for r in rows[1:]] == [256, 512, 768, 1024]
+    assert "rl" in (trained / "eval" / "summary.md").read_text()
+
+
+def test_policy_file_carries_its_config_and_loads_safely(trained):
+    payload = load_policy_file(trained)  # run directory -> best_policy.pt
+    assert "heading_safeguards" in payload["config"]
+    controller, train_cfg = load_rl_controller(trained / "policy.pt", FlightLimits())
+    assert train_cfg.variant.heading_only and train_cfg.model.hidden == [32, 32]
+
+
+def test_eval_runs_a_saved_policy(trained, tmp_path):
+    run = subprocess.run(
+        [
+            RLCTL,
+            "eval",
+            "controllers=[rl,proportional]",
+            f"policy={trained}",
+            "episodes=4",
+            "scenarios=[spawn_ahead]",
+            "record.episodes=0",
+            "progress=false",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "rl" in (tmp_path / "metrics.csv").read_text().splitlines()[1]
+
+
+def test_bad_policy_files_fail_clearly(tmp_path):
+    with pytest.raises(CheckpointError, match="no such file"):
+        load_policy_file(tmp_path / "missing.pt")
+    truncated = tmp_path / "policy.pt"
+    truncated.write_bytes(b"PK\x03\x04 not really a zip")
+    with pytest.raises(CheckpointError, match="unreadable"):
+        load_policy_file(truncated)
+    torch.save({"format": "something-else"}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="expected 'rlctl-policy-1'"):
+        load_policy_file(tmp_path / "other.pt")
+    empty = tmp_path / "empty_run"
+    empty.mkdir()
+    with pytest.raises(CheckpointError, match="without best_policy.pt"):
+        load_policy_file(empty)
+
+
+def test_same_seed_same_train_csv(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    _train(a, "collector.total_frames=512", "eval.final_episodes=2")
+    _train(b, "collector.total_frames=512", "eval.final_episodes=2")
+
+    def numbers(run):  # wall_time is the only column allowed to differ
+        return [r.rsplit(",", 1)[0] for r in (run / "train.csv").read_text().splitlines()]
+
+    assert numbers(a) == numbers(b)
+
+
+def test_sigkill_then_resume_continues_the_curve(tmp_path):
+    run_dir = tmp_path / "run"
+    cmd = [RLCTL, "train", *TINY, "collector.total_frames=4096", f"hydra.run.dir={run_dir}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    latest = run_dir / "checkpoints" / "latest"
+    deadline = time.time() + 240
+    while time.time() < deadline and not latest.exists():
+        time.sleep(0.2)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert latest.exists()
+    resumed = _train(run_dir, "collector.total_frames=4096", f"resume={run_dir}")
+    assert resumed.returncode == 0
+    frames = [int(r.split(",")[0]) for r in (run_dir / "train.csv").read_text().splitlines()[1:]]
+    assert frames == list(range(256, 4097, 256))  # no gap, no duplicate
+
+
+def test_resume_with_other_config_or_nothing_fails_clearly(trained, tmp_path):
+    run = _train(tmp_path / "x", f"resume={trained}", "algo.gamma=0.9", check=False)
+    assert run.returncode != 0 and "config differs" in run.stderr
+    run = _train(tmp_path / "y", f"resume={tmp_path}", check=False)
+    assert run.returncode != 0 and "no checkpoints/latest" in run.stderr
