@@ -53,6 +53,8 @@ class RewardSpec:
 
     distance_weight: float = 1.0
     violation_penalty: float = 10.0
+    closing_weight: float = 0.0
+    """Weight of the distance closed per step, in units of swarm_speed * dt."""
 
 
 @dataclass

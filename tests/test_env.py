@@ -133,3 +133,18 @@ def test_observation_is_the_papers_five_values():
     assert torch.allclose(obs[1, :2], torch.tensor([1.0, 0.0]), atol=1e-6)
     assert torch.allclose(obs[1, 3:], torch.tensor([0.0, -1.0]), atol=1e-6)
     assert obs[2, 2] == 0 and obs.abs().max() <= 1
+
+
+def test_closing_term_pays_the_distance_closed(cfg):
+    from dataclasses import replace
+
+    plain = _env(cfg, "spawn_ahead", n=16, seed=2)
+    shaped = _env(cfg, "spawn_ahead", n=16, seed=2, reward=replace(cfg.reward, closing_weight=1.0))
+    a, b = plain.reset(), shaped.reset()
+    action = torch.tensor([[0.0, -1.0]]).expand(16, 2)  # straight at v_min: closing ~ V_s - v
+    a["action"], b["action"] = action, action
+    a, b = plain.step(a), shaped.step(b)
+    closed = a["distance"] - a["next", "distance"]
+    extra = (b["next", "reward"] - a["next", "reward"]).squeeze(-1)
+    assert torch.allclose(extra, closed / (cfg.env.swarm_speed * cfg.env.dt), atol=1e-5)
+    assert closed.abs().max() > 10  # a real signal, not a rounding error

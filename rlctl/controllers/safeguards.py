@@ -49,7 +49,7 @@ class SafeguardSpec:
     """Direction safeguard cone margin (degrees): acts beyond 90 - margin."""
     speed_band: float = 500.0
     """Half-width of the along-track band where PROPORTIONAL sets the speed (m)."""
-    handoff_distance: float = 3000.0
+    handoff_distance: float = 1500.0
     """PROPORTIONAL flies the final approach inside this distance (m)."""
     progress_ratio: float = 0.5
     """Minimum closing speed of a command, as a fraction of PROPORTIONAL's."""

@@ -46,6 +46,12 @@ def make_env(
         transforms.append(HeadingOnlyAction())
     transforms += [
         FormationObservation(env.distance_scale),
-        FormationReward(reward.distance_weight, reward.violation_penalty, env.distance_scale),
+        FormationReward(
+            reward.distance_weight,
+            reward.violation_penalty,
+            env.distance_scale,
+            reward.closing_weight,
+            env.swarm_speed * env.dt,
+        ),
     ]
     return TransformedEnv(base, Compose(*transforms))

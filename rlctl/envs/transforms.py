@@ -64,10 +64,14 @@ class FormationObservation(Transform):
 
 
 class FormationReward(Transform):
-    """r = -distance_weight * squash(d) - violation_penalty * [d_swarm . d_drone < 0].
+    """r = -w_d squash(d) + w_c (d_prev - d) / (V_s dt) - w_v [d_swarm . d_drone < 0].
 
-    Negative at every step, so the sooner the drone joins (which ends the episode) the
-    higher the return; the closer it is, the less it loses per step.
+    The distance term is negative at every step, so the sooner the drone joins (which ends
+    the episode) the higher the return, and the closer it is the less it loses per step. The
+    closing term pays the distance closed during the step, in units of V_s dt: it makes the
+    effect of one heading decision visible within the step (a weave at the cone's edge
+    closes faster than flying straight), where the distance term alone only shows it after
+    many steps.
     """
 
     def __init__(
@@ -75,16 +79,23 @@ class FormationReward(Transform):
         distance_weight: float = 1.0,
         violation_penalty: float = 10.0,
         distance_scale: float = 5000.0,
+        closing_weight: float = 0.0,
+        closing_scale: float = 140.0,
     ):
         super().__init__(in_keys=["distance", "violation"], out_keys=["reward"])
         self.distance_weight = distance_weight
         self.violation_penalty = violation_penalty
         self.distance_scale = distance_scale
+        self.closing_weight = closing_weight
+        self.closing_scale = closing_scale
 
     def _step(self, tensordict, next_tensordict):
         d = next_tensordict.get("distance").unsqueeze(-1)
         violated = next_tensordict.get("violation").to(d.dtype)
         reward = -self.distance_weight * squash_distance(d, self.distance_scale)
+        if self.closing_weight:
+            closed = tensordict.get("distance").unsqueeze(-1) - d
+            reward = reward + self.closing_weight * closed / self.closing_scale
         return next_tensordict.set("reward", reward - self.violation_penalty * violated)
 
     def _call(self, next_tensordict):

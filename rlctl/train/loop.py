@@ -76,10 +76,19 @@ def evaluate_actor(cfg: TrainConfig, actor, scenarios, episodes) -> dict:
 
 
 class TrainCsv:
-    """train.csv, one row per batch; on resume it is cut back to the checkpoint's frames."""
+    """train.csv, one row per batch; on resume it is cut back to the checkpoint's frames.
 
-    def __init__(self, path: Path, resume_frames: int | None):
+    Each row also goes to a TorchRL logger (``logger.backend``: csv, tensorboard, wandb,
+    mlflow) under ``run_dir/logs``.
+    """
+
+    def __init__(self, path: Path, resume_frames: int | None, backend: str = "csv"):
+        from torchrl.record.loggers import get_logger
+
         self.path = path
+        self.logger = get_logger(
+            backend, logger_name=str(path.parent / "logs"), experiment_name="train"
+        )
         rows = []
         if resume_frames is not None and path.exists():
             with open(path, newline="") as f:
@@ -90,6 +99,9 @@ class TrainCsv:
     def append(self, row: dict) -> None:
         self.rows.append({k: row.get(k, "") for k in CSV_FIELDS})
         self._flush()
+        for key, value in row.items():
+            if key != "frames" and key != "eval_scenario" and value != "":
+                self.logger.log_scalar(key, float(value), step=int(row["frames"]))
 
     def _flush(self) -> None:
         lines = [",".join(CSV_FIELDS)]
@@ -157,7 +169,7 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
         )
         torch.set_rng_state(state["torch_rng"])
         env.base_env.rng.set_state(state["env_rng"])
-    log = TrainCsv(run_dir / "train.csv", frames if resume_from else None)
+    log = TrainCsv(run_dir / "train.csv", frames if resume_from else None, cfg.logger.backend)
 
     remaining = cfg.collector.total_frames - frames
     if remaining > 0:

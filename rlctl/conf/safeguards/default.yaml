@@ -4,5 +4,5 @@ speed: true
 convergence: true
 margin: 10.0
 speed_band: 500.0
-handoff_distance: 3000.0
+handoff_distance: 1500.0
 progress_ratio: 0.5
