@@ -137,3 +137,8 @@ def test_resume_with_other_config_or_nothing_fails_clearly(trained, tmp_path):
     assert run.returncode != 0 and "config differs" in run.stderr
     run = _train(tmp_path / "y", f"resume={tmp_path}", check=False)
     assert run.returncode != 0 and "no checkpoints/latest" in run.stderr
+
+
+def test_unbuilt_algorithm_is_rejected_not_silently_replaced(tmp_path):
+    run = _train(tmp_path / "ppo", "algo=ppo", check=False)
+    assert run.returncode != 0 and "algo.name='ppo'" in run.stderr

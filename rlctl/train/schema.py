@@ -117,7 +117,7 @@ def validate_train(cfg: TrainConfig) -> None:
     for key in ("eval.scenarios", "eval.final_scenarios"):
         for name in getattr(cfg.eval, key.split(".")[1]):
             _require(name in cfg.scenario, key, name, f"one of {names}")
-    _require(cfg.algo.name in ("sac", "ppo"), "algo.name", cfg.algo.name, "sac or ppo")
+    _require(cfg.algo.name == "sac", "algo.name", cfg.algo.name, "sac (ppo is not built yet)")
     _require(
         not cfg.variant.heading_only or cfg.variant.safeguards,
         "variant.heading_only",
