@@ -36,7 +36,25 @@ def train_app(cfg: DictConfig) -> float:
     return summary.get("spawn_ahead", {}).get("rl", {}).get("mean_approach_speed", float("nan"))
 
 
-COMMANDS = {"eval": eval_app, "train": train_app}
+def _analysis_app(config_name: str, job: str):
+    @hydra.main(version_base=None, config_path="conf", config_name=config_name)
+    def app(cfg: DictConfig) -> None:
+        from omegaconf import OmegaConf
+
+        from rlctl.analysis import job as jobs
+
+        getattr(jobs, job)(OmegaConf.to_object(cfg), Path(HydraConfig.get().runtime.output_dir))
+
+    return app
+
+
+COMMANDS = {
+    "eval": eval_app,
+    "train": train_app,
+    "analyze": _analysis_app("analyze", "run_analyze"),
+    "discretize": _analysis_app("discretize", "run_discretize"),
+    "export-c": _analysis_app("export_c", "run_export_c"),
+}
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
 
@@ -58,7 +76,7 @@ def main() -> None:
         raise SystemExit(2)
     command = sys.argv.pop(1)
     sys.argv[0] = f"rlctl {command}"
-    sys.argv += _search_path_override()
+    sys.argv[1:1] = _search_path_override()
     COMMANDS[command]()
 
 

@@ -81,14 +81,24 @@ class EvalConfig:
     progress: bool = True
     policy: str | None = None
     """Trained policy (policy file or training run directory) for the ``rl`` controller."""
+    grid: str | None = None
+    """Grid file from ``rlctl discretize`` for the ``grid`` controller (DISCRETE RL)."""
+
+
+LEARNED_CONTROLLERS = ["rl", "rl+safeguards", "grid", "grid+safeguards"]
+"""Controllers loaded from files: ``rl`` from ``policy=``, ``grid`` from ``grid=``."""
 
 
 def register_schemas() -> None:
+    from rlctl.analysis import schema as an
     from rlctl.train import schema as ts
 
     cs = ConfigStore.instance()
     cs.store(name="eval_schema", node=EvalConfig)
     cs.store(name="train_schema", node=ts.TrainConfig)
+    cs.store(name="analyze_schema", node=an.AnalyzeConfig)
+    cs.store(name="discretize_schema", node=an.DiscretizeConfig)
+    cs.store(name="export_c_schema", node=an.ExportCConfig)
     for group, node in [
         ("variant", ts.VariantSpec),
         ("algo", ts.AlgoSpec),
@@ -103,6 +113,8 @@ def register_schemas() -> None:
         ("safeguards", SafeguardSpec),
         ("reward", RewardSpec),
         ("scenario", ScenarioSpec),
+        ("grid_spec", an.GridSpec),
+        ("checks", an.ChecksSpec),
     ]:
         cs.store(group=group, name=f"{group}_schema", node=node)
 
@@ -183,19 +195,23 @@ def validate_eval(cfg: EvalConfig) -> None:
     )
     for name in cfg.scenarios:
         _require(name in cfg.scenario, "scenarios", name, f"one of {sorted(cfg.scenario)}")
-    allowed = [*known_controllers(), "rl"]
+    allowed = [*known_controllers(), *LEARNED_CONTROLLERS]
     _require(
         len(cfg.controllers) > 0, "controllers", cfg.controllers, f"a non-empty list of {allowed}"
     )
     for name in cfg.controllers:
         _require(name in allowed, "controllers", name, f"one of {allowed}")
-    if "rl" in cfg.controllers:
-        _require(
-            cfg.policy is not None,
-            "policy",
-            cfg.policy,
-            "a policy file or run directory when controllers include rl",
-        )
+    for name, key, what in (
+        ("rl", "policy", "a policy file or run directory"),
+        ("grid", "grid", "a grid file from rlctl discretize"),
+    ):
+        if any(c.partition("+")[0] == name for c in cfg.controllers):
+            _require(
+                getattr(cfg, key) is not None,
+                key,
+                getattr(cfg, key),
+                f"{what} when controllers include {name}",
+            )
     _require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
     _require(cfg.record.episodes >= 0, "record.episodes", cfg.record.episodes, ">= 0")
     _require(cfg.zigzag_threshold >= 0, "zigzag_threshold", cfg.zigzag_threshold, ">= 0 degrees")

@@ -47,8 +47,14 @@ class Deterministic(TensorDictModuleBase):
             return self.actor(tensordict)
 
 
-def rl_controller(actor, train_cfg, limits: FlightLimits) -> TensorDictSequential:
-    """Wrap a trained actor as a controller; ``train_cfg`` is the TrainConfig that trained it."""
+def rl_controller(
+    actor, train_cfg, limits: FlightLimits, safeguards: bool | None = None
+) -> TensorDictSequential:
+    """Wrap a trained actor as a controller; ``train_cfg`` is the TrainConfig that trained it.
+
+    ``safeguards`` None follows the training variant; True forces them on (``rl+safeguards``);
+    False gives the network's own action (what the discretized grid stores).
+    """
     modules = [
         TensorDictModule(
             Observation(train_cfg.env.distance_scale),
@@ -59,13 +65,16 @@ def rl_controller(actor, train_cfg, limits: FlightLimits) -> TensorDictSequentia
     ]
     if train_cfg.variant.heading_only:
         modules.append(TensorDictModule(PadSpeed(), in_keys=["action"], out_keys=["action"]))
-    if train_cfg.variant.safeguards:
+    if train_cfg.variant.safeguards if safeguards is None else safeguards:
         modules.append(safeguard_module(limits, train_cfg.control, train_cfg.safeguards))
     return TensorDictSequential(*modules)
 
 
-def load_rl_controller(path, limits: FlightLimits):
-    """(controller, TrainConfig) from a policy file or run directory."""
+def load_rl_controller(path, limits: FlightLimits | None, safeguards: bool | None = None):
+    """(controller, TrainConfig) from a policy file or run directory.
+
+    ``limits`` None uses the physics the policy was trained with.
+    """
     from rlctl.train.builders import make_actor, make_train_env
     from rlctl.train.checkpoint import load_policy_file
     from rlctl.train.schema import TrainConfig
@@ -79,4 +88,5 @@ def load_rl_controller(path, limits: FlightLimits):
         actor.load_state_dict(payload["actor"])
     except RuntimeError as err:
         raise ValueError(f"{path}: the actor does not match its own config ({err})") from err
-    return rl_controller(actor, train_cfg, limits), train_cfg
+    limits = train_cfg.env.limits() if limits is None else limits
+    return rl_controller(actor, train_cfg, limits, safeguards), train_cfg

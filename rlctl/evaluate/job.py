@@ -12,6 +12,36 @@ from rlctl.evaluate.runner import PolicyFactory, evaluate
 from rlctl.record.plots import approach_speed_boxplot
 
 
+def learned_policies(cfg: EvalConfig) -> dict[str, PolicyFactory]:
+    """Factories of ``rl``/``grid`` (``+safeguards``) controllers named in ``cfg.controllers``.
+
+    Files are loaded and checked here, before any work; a grid must come from a policy of
+    the same variant as ``policy=`` when both are given.
+    """
+    from rlctl.analysis.discrete import load_grid
+    from rlctl.controllers.rl import load_rl_controller
+
+    limits, factories = cfg.env.limits(), {}
+    wanted = {c for c in cfg.controllers if c.partition("+")[0] in ("rl", "grid")}
+    variant = None
+    if cfg.policy is not None and any(c.startswith("rl") for c in wanted):
+        _, train_cfg = load_rl_controller(cfg.policy, limits)
+        variant = train_cfg.variant.name
+    grid = None
+    if cfg.grid is not None and any(c.startswith("grid") for c in wanted):
+        grid = load_grid(cfg.grid, expect_variant=variant)
+        grid_cfg = grid.train_config()
+    for name in wanted:
+        forced = name.endswith("+safeguards") or None
+        if name.startswith("rl"):
+            factories[name] = lambda s, seed, f=forced: load_rl_controller(cfg.policy, limits, f)[0]
+        else:
+            factories[name] = lambda s, seed, f=bool(forced): grid.controller(
+                limits, grid_cfg.control, grid_cfg.safeguards, force_safeguards=f
+            )
+    return factories
+
+
 def run_eval(
     cfg: DictConfig | EvalConfig,
     run_dir: Path,
@@ -20,12 +50,7 @@ def run_eval(
     """Validate, evaluate, write metrics/summary/plots/recording; return the summary."""
     eval_cfg = cfg if isinstance(cfg, EvalConfig) else to_eval_config(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
-    if "rl" in eval_cfg.controllers and "rl" not in (policies or {}):
-        from rlctl.controllers.rl import load_rl_controller
-
-        path, limits = eval_cfg.policy, eval_cfg.env.limits()
-        load_rl_controller(path, limits)  # fail before any work on a bad file
-        policies = {**(policies or {}), "rl": lambda s, seed: load_rl_controller(path, limits)[0]}
+    policies = {**learned_policies(eval_cfg), **(policies or {})}
     rows, recorded = evaluate(eval_cfg, policies)
     write_metrics_csv(run_dir / "metrics.csv", rows)
     summary = summarize(rows)

@@ -15,6 +15,7 @@ METRIC_COLUMNS = [
     "final_distance",
     "zigzags",
     "steps",
+    "out_of_grid",
 ]
 
 
@@ -34,6 +35,7 @@ class EpisodeTracker:
         self.steps = torch.zeros(n, dtype=torch.int64)
         self.violations = torch.zeros(n, dtype=torch.int64)
         self.zigzags = torch.zeros(n, dtype=torch.int64)
+        self.out_of_grid = torch.zeros(n, dtype=torch.int64)
         self.success = torch.zeros(n, dtype=torch.bool)
         self.final_distance = self.d0.clone()
         self.side = self._side(reset_td["rel_heading"], torch.zeros(n))
@@ -42,8 +44,11 @@ class EpisodeTracker:
         side = torch.where(rel_heading > self.threshold, 1.0, previous)
         return torch.where(rel_heading < -self.threshold, -1.0, side)
 
-    def update(self, next_td) -> None:
+    def update(self, next_td, out_of_grid: torch.Tensor | None = None) -> None:
+        """``out_of_grid``: the grid controller's clamp flags for the step (counted)."""
         a = self.active
+        if out_of_grid is not None:
+            self.out_of_grid += a & out_of_grid.reshape(a.shape)
         self.steps += a
         self.violations += a & next_td["violation"].squeeze(-1)
         side = self._side(next_td["rel_heading"], self.side)
@@ -69,4 +74,5 @@ class EpisodeTracker:
             "final_distance": self.final_distance.double(),
             "zigzags": self.zigzags,
             "steps": self.steps,
+            "out_of_grid": self.out_of_grid,
         }

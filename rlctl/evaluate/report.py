@@ -57,6 +57,7 @@ def summarize(rows: list[dict]) -> dict:
                 "worst_time_to_join": max(joined) if len(joined) == n else None,
                 "mean_time_to_join": sum(joined) / len(joined) if joined else None,
                 "mean_zigzags": sum(float(r["zigzags"]) for r in episodes) / n,
+                "mean_out_of_grid_steps": sum(float(r.get("out_of_grid", 0)) for r in episodes) / n,
             }
     return summary
 
@@ -94,6 +95,10 @@ def summary_markdown(summary: dict) -> str:
             ),
             "mean zigzags": lambda s: f"{s['mean_zigzags']:.1f}",
         }
+        if any(s["mean_out_of_grid_steps"] > 0 for s in by_controller.values()):
+            cells["mean steps off the grid (clamped)"] = lambda s: (
+                f"{s['mean_out_of_grid_steps']:.1f}"
+            )
         for label, cell in cells.items():
             out.append(f"| {label} | " + " | ".join(cell(by_controller[c]) for c in names) + " |")
         out.append("")

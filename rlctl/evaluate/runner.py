@@ -58,7 +58,7 @@ def run_episodes(env, policy, *, zigzag_threshold: float, record: int = 0) -> Ep
         if frames is not None:
             frames.append({k: td[k][:record].clone() for k in keys if k in td})
         td = env.step(td)
-        tracker.update(td["next"])
+        tracker.update(td["next"], td.get("grid_clamped", None))
         if tracker.all_done:
             break
         td = td["next"]

@@ -147,9 +147,11 @@ def closing_speed_bound(bearing: torch.Tensor, limits: FlightLimits) -> torch.Te
     ``bearing`` is the direction from the drone to the set point in the swarm frame
     (0 = set point straight ahead). The drone picks a compliant velocity u (|u| in
     [v_min, v_max], u_x >= 0); its relative velocity is u - Vs e_x, and we maximise the
-    component of it along the bearing. Ahead: v_max - Vs; abeam: sqrt(v_max^2 - Vs^2);
-    behind: Vs (reached only instantaneously at +-90 deg, hence weaving). Evaluated by a
-    dense search over the admissible velocities, so it holds for any parameters.
+    component of it along the bearing: the fastest the distance can shrink at that instant.
+    Ahead: v_max - Vs; abeam: v_max (flying straight at the set point while falling behind;
+    the sustained straight-line value is sqrt(v_max^2 - Vs^2)); behind: Vs (only at +-90 deg,
+    hence weaving). Evaluated by a dense search over the admissible velocities, so it holds
+    for any parameters.
     """
     speeds = torch.linspace(limits.v_min, limits.v_max, 33, dtype=bearing.dtype)
     psis = torch.linspace(-math.pi / 2, math.pi / 2, 181, dtype=bearing.dtype)

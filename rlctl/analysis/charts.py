@@ -1,0 +1,94 @@
+"""PNG charts of the local analysis (paper Fig. 7 and 8), one figure per heading slice.
+
+Left: heat map of the chosen speed. Middle: arrow field of the chosen heading (grey: the
+drone's own heading, coloured: the command), flagged cells marked. Right: the share of the
+best closing speed the physics allows that the command reaches, so an operator sees where
+the policy leaves speed on the table. The set position is at [0, 0]; the swarm flies to +x.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rlctl.analysis.consistency import CHECKS, GridAnalysis  # noqa: E402
+from rlctl.io import atomic_path  # noqa: E402
+
+MARKERS = {"symmetry": "s", "discontinuity": "D", "goal_progress": "o", "direction": "X"}
+COLOURS = {"symmetry": "tab:orange", "discontinuity": "tab:purple", "goal_progress": "tab:red"}
+COLOURS["direction"] = "black"
+ARROWS_PER_AXIS = 21
+
+
+def slice_figure(path: Path, analysis: GridAnalysis, k: int, title: str) -> None:
+    a, lim = analysis, analysis.limits
+    x, y, theta = (t.numpy() / s for t, s in zip(a.spec.axes(), (1000, 1000, 1), strict=True))
+    extent = [x[0] - a.spec.dx / 2000, x[-1] + a.spec.dx / 2000]
+    extent += [y[0] - a.spec.dy / 2000, y[-1] + a.spec.dy / 2000]
+    speed = a.speed[:, :, k].numpy().T
+    share = (a.closing[:, :, k] / a.best_closing.clamp_min(1e-6)).clamp(-1, 1).numpy().T
+    fig, axes = plt.subplots(1, 3, figsize=(18, 6), constrained_layout=True)
+    im = axes[0].imshow(
+        speed, origin="lower", extent=extent, cmap="viridis", vmin=lim.v_min, vmax=lim.v_max
+    )
+    fig.colorbar(im, ax=axes[0], label="chosen speed (m/s)")
+    axes[0].set_title("speed")
+
+    gx, gy = np.meshgrid(x, y, indexing="ij")
+    own = theta[k]
+    chosen = a.heading[:, :, k].numpy()
+    ax = axes[1]
+    for name in CHECKS:
+        mask = a.flags.get(name)
+        if mask is not None and bool(mask[:, :, k].any()):
+            sel = mask[:, :, k].numpy()
+            ax.scatter(
+                gx[sel],
+                gy[sel],
+                marker=MARKERS[name],
+                color=COLOURS[name],
+                alpha=0.25,
+                s=18,
+                linewidths=0,
+                label=f"{name} ({int(sel.sum())} cells)",
+            )
+    stride = max(1, round(max(len(x), len(y)) / ARROWS_PER_AXIS))
+    sub = (slice(None, None, stride), slice(None, None, stride))
+    length = 0.8 * stride * min(a.spec.dx, a.spec.dy) / 1000
+    ux, uy = np.full_like(gx, math.cos(own)), np.full_like(gy, math.sin(own))
+    arrows = dict(angles="xy", scale_units="xy", scale=1 / length, pivot="tail")
+    ax.quiver(gx[sub], gy[sub], ux[sub], uy[sub], color="0.65", width=0.004, **arrows)
+    ax.quiver(
+        gx[sub],
+        gy[sub],
+        np.cos(chosen)[sub],
+        np.sin(chosen)[sub],
+        chosen[sub],
+        cmap="coolwarm",
+        clim=(-math.pi / 2, math.pi / 2),
+        width=0.004,
+        **arrows,
+    )
+    ax.plot([0], [0], "k*", markersize=12, label="set position")
+    ax.set_aspect("equal")
+    ax.set_xlim(extent[:2])
+    ax.set_ylim(extent[2:])
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title("heading (grey: drone, colour: chosen)")
+
+    im = axes[2].imshow(share, origin="lower", extent=extent, cmap="RdYlGn", vmin=-1, vmax=1)
+    fig.colorbar(im, ax=axes[2], label="closing speed / best compliant closing speed")
+    axes[2].set_title("share of the physical limit")
+    for axis in axes:
+        axis.set_xlabel("x: drone - set position, along swarm (km)")
+        axis.set_ylabel("y (km)")
+    fig.suptitle(f"{title}: drone heading {math.degrees(own):+.0f} deg relative to the swarm")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80, format="png")
+    plt.close(fig)

@@ -1,0 +1,185 @@
+"""Local analysis of a controller over the grid, and the automatic consistency checks.
+
+The paper checked its charts by eye; these checks do it for every cell:
+
+1. **symmetry**: mirroring the situation left/right (y -> -y, theta -> -theta) must mirror
+   the chosen heading and keep the speed;
+2. **discontinuity**: the action must not jump between neighbouring positions of a slice;
+3. **goal progress**: the chosen velocity must close on the set position wherever a
+   compliant velocity can (the paper's flaw: flying straight at y > 20 km);
+4. **direction**: the command (after the safeguards, when enabled) keeps |heading| <= 90 deg.
+
+Commands are judged as commanded: the heading is relative to the swarm, the velocity the
+one the drone is told to fly, in a straight swarm. Cells on the mirror plane that are their
+own mirror (y = 0, theta in {0, 180}) are excluded from the symmetry check: a deterministic
+policy must pick a side there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import torch
+
+from rlctl.analysis.discrete import controller_actions
+from rlctl.analysis.grid import GridSpec
+from rlctl.sim.physics import (
+    FlightLimits,
+    closing_speed,
+    closing_speed_bound,
+    denormalize_action,
+    relative_velocity,
+    wrap_angle,
+)
+
+CHECKS = ("symmetry", "discontinuity", "goal_progress", "direction")
+
+
+@dataclass
+class ChecksSpec:
+    """YAML group ``checks``: thresholds of the consistency checks."""
+
+    symmetry_heading_deg: float = 10.0
+    """Symmetry: flag a cell whose mirrored heading differs by more than this (deg)."""
+    symmetry_speed: float = 10.0
+    """Symmetry: flag a cell whose mirrored speed differs by more than this (m/s)."""
+    jump_heading_deg: float = 90.0
+    """Discontinuity: flag a heading jump to a neighbouring cell above this (deg)."""
+    jump_speed_fraction: float = 0.5
+    """Discontinuity: flag a speed jump above this fraction of v_max - v_min."""
+    min_closing: float = 1.0
+    """Goal progress: a command closing slower than this (m/s) makes no progress..."""
+    min_distance: float = 1500.0
+    """...checked beyond this distance from the set position (m)."""
+
+
+@dataclass
+class GridAnalysis:
+    """The controller's command on every cell and the physics reference beside it."""
+
+    spec: GridSpec
+    limits: FlightLimits
+    heading: torch.Tensor
+    """Commanded heading relative to the swarm (rad), ``[Nx, Ny, Nt]``."""
+    speed: torch.Tensor
+    """Commanded speed (m/s)."""
+    closing: torch.Tensor
+    """Closing speed of the commanded velocity toward the set position (m/s)."""
+    best_closing: torch.Tensor
+    """Best closing speed any compliant velocity reaches at each position (m/s), ``[Nx, Ny]``."""
+    flags: dict[str, torch.Tensor] = field(default_factory=dict)
+
+
+def analyze_controller(controller, spec: GridSpec, limits: FlightLimits) -> GridAnalysis:
+    """One batched pass of ``controller`` over the grid, then the physics reference."""
+    out = controller_actions(controller, spec, limits.swarm_speed)
+    heading, speed = denormalize_action(out["action"].float(), limits)
+    heading = wrap_angle(heading)
+    rel_pos = out["rel_pos"]
+    closing = closing_speed(rel_pos, relative_velocity(heading, speed, limits.swarm_speed))
+    plane = rel_pos[:, :, 0]
+    bearing = torch.atan2(-plane[..., 1], -plane[..., 0])
+    best = closing_speed_bound(bearing, limits)
+    return GridAnalysis(spec, limits, heading, speed, closing, best)
+
+
+def _neighbour_jump(values: torch.Tensor, angular: bool) -> torch.Tensor:
+    """Largest absolute difference of each cell to its 4 position neighbours."""
+    jump = torch.zeros_like(values)
+    for dim in (0, 1):
+        diff = values.diff(dim=dim)
+        diff = wrap_angle(diff).abs() if angular else diff.abs()
+        pad = [0, 0] * (values.dim() - 1 - dim)
+        lead = torch.nn.functional.pad(diff, [*pad, 1, 0])
+        trail = torch.nn.functional.pad(diff, [*pad, 0, 1])
+        jump = torch.maximum(jump, torch.maximum(lead, trail))
+    return jump
+
+
+def run_checks(analysis: GridAnalysis, checks: ChecksSpec) -> dict[str, dict]:
+    """Flag masks in ``analysis.flags`` and a JSON-ready report of every check."""
+    a, spec, lim = analysis, analysis.spec, analysis.limits
+    rel_pos, rel_heading = spec.cells()
+    mirror = spec.mirror_theta_index()
+    m_heading = a.heading.flip(1)[:, :, mirror]
+    m_speed = a.speed.flip(1)[:, :, mirror]
+    heading_err = wrap_angle(a.heading + m_heading).abs()
+    speed_err = (a.speed - m_speed).abs()
+    self_mirror = (rel_pos[..., 1] == 0) & (wrap_angle(2 * rel_heading).abs() < 1e-6)
+    sym = (
+        (heading_err > math.radians(checks.symmetry_heading_deg))
+        | (speed_err > checks.symmetry_speed)
+    ) & ~self_mirror
+
+    heading_jump = _neighbour_jump(a.heading, angular=True)
+    speed_jump = _neighbour_jump(a.speed, angular=False)
+    span = lim.v_max - lim.v_min
+    jumps = (heading_jump > math.radians(checks.jump_heading_deg)) | (
+        speed_jump > checks.jump_speed_fraction * span
+    )
+
+    far = rel_pos.norm(dim=-1) > checks.min_distance
+    reachable = a.best_closing[..., None].expand_as(a.closing) > checks.min_closing
+    stalled = far & reachable & (a.closing < checks.min_closing)
+
+    wrong_way = a.heading.abs() > math.pi / 2 + 1e-6
+
+    a.flags = {
+        "symmetry": sym,
+        "discontinuity": jumps,
+        "goal_progress": stalled,
+        "direction": wrong_way,
+    }
+    details = {
+        "symmetry": {
+            "max_heading_error_deg": math.degrees(float(heading_err[~self_mirror].max())),
+            "mean_heading_error_deg": math.degrees(float(heading_err[~self_mirror].mean())),
+            "max_speed_error": float(speed_err[~self_mirror].max()),
+            "excluded_self_mirror_cells": int(self_mirror.sum()),
+        },
+        "discontinuity": {
+            "max_heading_jump_deg": math.degrees(float(heading_jump.max())),
+            "max_speed_jump": float(speed_jump.max()),
+        },
+        "goal_progress": {
+            "cells_beyond_min_distance": int(far.sum()),
+            "min_closing_ratio": float(
+                (a.closing / a.best_closing[..., None].clamp_min(1e-6))[far & reachable].min()
+            )
+            if bool((far & reachable).any())
+            else None,
+        },
+        "direction": {"max_abs_heading_deg": math.degrees(float(a.heading.abs().max()))},
+    }
+    report = {}
+    for name in CHECKS:
+        mask = a.flags[name]
+        report[name] = {
+            "cells": mask.numel(),
+            "flagged": int(mask.sum()),
+            "fraction": float(mask.float().mean()),
+            **details[name],
+            "worst_examples": _examples(mask, rel_pos, rel_heading),
+        }
+    return report
+
+
+def _examples(mask, rel_pos, rel_heading, limit: int = 5) -> list[dict]:
+    idx = mask.nonzero()[:limit]
+    return [
+        {
+            "x": float(rel_pos[tuple(i)][0]),
+            "y": float(rel_pos[tuple(i)][1]),
+            "theta_deg": round(math.degrees(float(rel_heading[tuple(i)])), 3),
+        }
+        for i in idx
+    ]
+
+
+def domain_split(mask: torch.Tensor, spec: GridSpec, along, lateral) -> dict[str, int]:
+    """Flagged cells inside / outside the training domain (|x| in along, |y| <= lateral max)."""
+    rel_pos, _ = spec.cells()
+    inside = (rel_pos[..., 0] >= along[0]) & (rel_pos[..., 0] <= along[1])
+    inside &= rel_pos[..., 1].abs() <= max(abs(lateral[0]), abs(lateral[1]))
+    return {"inside": int((mask & inside).sum()), "outside": int((mask & ~inside).sum())}

@@ -1,0 +1,158 @@
+"""The ``rlctl analyze`` / ``discretize`` / ``export-c`` jobs: config -> run directory."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import torch
+
+from rlctl.analysis.consistency import CHECKS, analyze_controller, domain_split, run_checks
+from rlctl.analysis.discrete import GRID_FORMAT, discretize, load_grid, save_grid
+from rlctl.analysis.schema import (
+    AnalyzeConfig,
+    DiscretizeConfig,
+    ExportCConfig,
+    validate_analyze,
+    validate_discretize,
+    validate_export_c,
+)
+from rlctl.analysis.verify import verification_markdown, verify_grid
+from rlctl.io import atomic_write_text
+
+
+def _is_grid_file(path: Path) -> bool:
+    if not path.is_file():
+        return False
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:
+        return False
+    return isinstance(payload, dict) and payload.get("format") == GRID_FORMAT
+
+
+def resolve_subject(cfg: AnalyzeConfig):
+    """(controller, limits, training config or None, label) for what ``cfg`` names."""
+    if cfg.controller is not None:
+        from rlctl.controllers.registry import make_controller
+
+        limits = cfg.env.limits()
+        controller = make_controller(cfg.controller, limits, cfg.control, cfg.safeguards)
+        return controller, limits, None, cfg.controller
+    path = Path(cfg.policy)
+    if _is_grid_file(path):
+        grid = load_grid(path)
+        train_cfg = grid.train_config()
+        limits = train_cfg.env.limits()
+        controller = grid.controller(limits, train_cfg.control, train_cfg.safeguards)
+        return controller, limits, train_cfg, f"grid {path.name} ({grid.variant['name']})"
+    from rlctl.controllers.rl import load_rl_controller
+
+    controller, train_cfg = load_rl_controller(path, None)
+    return controller, train_cfg.env.limits(), train_cfg, f"rl {path} ({train_cfg.variant.name})"
+
+
+def consistency_markdown(label: str, report: dict) -> str:
+    lines = [f"# Consistency checks: {label}", ""]
+    lines += [
+        f"Grid {report['grid_shape']} = {report['cells']} cells, "
+        f"analysed in {report['seconds']:.2f} s.",
+        "",
+    ]
+    lines += [
+        "| check | flagged cells | fraction | inside training domain | outside |",
+        "|---|---|---|---|---|",
+    ]
+    for name in CHECKS:
+        r = report["checks"][name]
+        split = r.get("domain") or {"inside": "-", "outside": "-"}
+        lines.append(
+            f"| {name} | {r['flagged']} | {r['fraction']:.2%} | "
+            f"{split['inside']} | {split['outside']} |"
+        )
+    sym = report["checks"]["symmetry"]
+    lines += [
+        "",
+        f"Symmetry: max heading error {sym['max_heading_error_deg']:.1f} deg, mean "
+        f"{sym['mean_heading_error_deg']:.2f} deg, max speed error "
+        f"{sym['max_speed_error']:.1f} m/s.",
+    ]
+    ratio = report["checks"]["goal_progress"]["min_closing_ratio"]
+    if ratio is not None:
+        lines.append(
+            f"Goal progress: the worst cell closes at {ratio:.2f} x the best "
+            "compliant closing speed."
+        )
+    return "\n".join(lines) + "\n"
+
+
+def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
+    from rlctl.analysis.charts import slice_figure
+    from rlctl.analysis.recording import write_analysis_recording
+
+    validate_analyze(cfg)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    controller, limits, train_cfg, label = resolve_subject(cfg)
+    start = time.perf_counter()
+    analysis = analyze_controller(controller, cfg.grid, limits)
+    checks = run_checks(analysis, cfg.checks)
+    seconds = time.perf_counter() - start
+    if train_cfg is not None:
+        domain = train_cfg.scenario[train_cfg.train_scenario]
+        for name in CHECKS:
+            checks[name]["domain"] = domain_split(
+                analysis.flags[name], cfg.grid, domain.along, domain.lateral
+            )
+    report = {
+        "subject": label,
+        "grid": {k: getattr(cfg.grid, k) for k in ("x_max", "y_max", "dx", "dy", "dtheta")},
+        "grid_shape": list(cfg.grid.shape),
+        "cells": analysis.heading.numel(),
+        "seconds": seconds,
+        "checks": checks,
+    }
+    md = consistency_markdown(label, report)
+    atomic_write_text(run_dir / "consistency.json", json.dumps(report, indent=2) + "\n")
+    atomic_write_text(run_dir / "consistency.md", md)
+    for theta in cfg.slices:
+        k = cfg.grid.slice_index(theta)
+        slice_figure(run_dir / f"slice_{theta:+.0f}deg.png", analysis, k, label)
+    write_analysis_recording(
+        run_dir / "analysis.rrd", analysis, run_id=f"analyze/{run_dir.resolve()}", report_md=md
+    )
+    print(md)
+    print(f"run directory: {run_dir}")
+    return report
+
+
+def run_discretize(cfg: DiscretizeConfig, run_dir: Path) -> Path:
+    validate_discretize(cfg)
+    payload = discretize(Path(cfg.policy), cfg.grid)
+    out = Path(cfg.out) if cfg.out else run_dir / "grid.pt"
+    save_grid(out, payload)
+    grid = load_grid(out)
+    train_cfg = grid.train_config()
+    report = verify_grid(grid, train_cfg.env.limits(), train_cfg.control, train_cfg.safeguards)
+    report["grid_file"] = str(out)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(run_dir / "verification.json", json.dumps(report, indent=2) + "\n")
+    md = verification_markdown(report)
+    atomic_write_text(run_dir / "verification.md", md)
+    print(md)
+    print(
+        f"grid file: {out} ({grid.actions.shape[0]}x{grid.actions.shape[1]}x"
+        f"{grid.actions.shape[2]} cells)"
+    )
+    return out
+
+
+def run_export_c(cfg: ExportCConfig, run_dir: Path) -> Path:
+    from rlctl.analysis.export_c import write_c_header
+
+    validate_export_c(cfg)
+    grid = load_grid(Path(cfg.grid))
+    out = Path(cfg.out) if cfg.out else run_dir / f"{cfg.prefix}.h"
+    write_c_header(out, grid, cfg.prefix)
+    print(f"C header: {out}")
+    return out

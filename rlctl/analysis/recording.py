@@ -1,0 +1,141 @@
+"""``analysis.rrd``: the local analysis in the rerun viewer, one heading slice per time step.
+
+Layout (timeline ``heading_slice``; slice k has drone heading ``theta_k``):
+
+- ``/analysis/speed`` - chosen speed, a ``Tensor`` with value range [v_min, v_max];
+- ``/analysis/best_closing`` - best compliant closing speed (static ``Tensor``);
+- ``/analysis/closing_share`` - command closing speed / best, a ``Tensor`` in [-1, 1];
+- ``/analysis/field/drone`` (grey) and ``/analysis/field/chosen`` ``Arrows2D`` in km, set
+  position ``/analysis/field/set_position``; ``/analysis/field/flags/<check>`` boxes around
+  the cells each consistency check flags;
+- ``/analysis/slice`` - the slice's heading as text; ``/analysis/report`` - consistency.md.
+
+Tensor rows run from +y (top) to -y, columns from -x to +x, as on the PNG charts.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from rlctl.analysis.consistency import CHECKS, GridAnalysis
+from rlctl.io import atomic_path
+from rlctl.record.rerun_log import APP_ID, recording_id
+
+FLAG_COLORS = {
+    "symmetry": (255, 140, 0),
+    "discontinuity": (148, 0, 211),
+    "goal_progress": (220, 20, 60),
+    "direction": (0, 0, 0),
+}
+TIMELINE = "heading_slice"
+
+
+def _image(values) -> np.ndarray:
+    """[Nx, Ny] -> rows +y..-y, columns -x..+x."""
+    return np.ascontiguousarray(np.asarray(values)[:, ::-1].T)
+
+
+def analysis_blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(name="heading field (km, north up)", origin="/analysis/field"),
+            rrb.Vertical(
+                rrb.TensorView(name="chosen speed (m/s)", origin="/analysis/speed"),
+                rrb.TensorView(name="share of best closing", origin="/analysis/closing_share"),
+                rrb.TensorView(name="best closing speed (m/s)", origin="/analysis/best_closing"),
+            ),
+            rrb.TextDocumentView(name="consistency", origin="/analysis/report"),
+            column_shares=[3, 2, 2],
+        ),
+        collapse_panels=False,
+    )
+
+
+def write_analysis_recording(
+    path: Path, analysis: GridAnalysis, *, run_id: str, report_md: str
+) -> None:
+    a, lim = analysis, analysis.limits
+    x, y, theta = (t.numpy() for t in a.spec.axes())
+    gx, gy = np.meshgrid(x / 1000, y / 1000, indexing="ij")
+    origins = np.stack((gx.ravel(), gy.ravel()), -1).astype(np.float32)
+    length = 0.45 * min(a.spec.dx, a.spec.dy) / 1000
+    half = np.array([a.spec.dx, a.spec.dy], dtype=np.float32) / 2000
+    share = (a.closing / a.best_closing[..., None].clamp_min(1e-6)).clamp(-1, 1).numpy()
+    with atomic_path(Path(path)) as tmp:
+        rec = rr.RecordingStream(APP_ID, recording_id=recording_id(run_id))
+        rec.save(tmp, default_blueprint=analysis_blueprint())
+        try:
+            rec.send_recording_name(run_id)
+            rec.log(
+                "/analysis/report",
+                rr.TextDocument(report_md, media_type="text/markdown"),
+                static=True,
+            )
+            rec.log("/analysis/field", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+            rec.log(
+                "/analysis/field/set_position",
+                rr.Points2D([[0.0, 0.0]], radii=0.3, colors=(0, 0, 0), labels=["set position"]),
+                static=True,
+            )
+            best = _image(a.best_closing.numpy())
+            rec.log(
+                "/analysis/best_closing",
+                rr.Tensor(
+                    best, dim_names=["y", "x"], value_range=(float(best.min()), float(best.max()))
+                ),
+                static=True,
+            )
+            for k, own in enumerate(theta):
+                rec.set_time(TIMELINE, sequence=k)
+                rec.log(
+                    "/analysis/slice",
+                    rr.TextLog(f"drone heading {math.degrees(own):+.1f} deg relative to the swarm"),
+                )
+                rec.log(
+                    "/analysis/speed",
+                    rr.Tensor(
+                        _image(a.speed[:, :, k].numpy()),
+                        dim_names=["y", "x"],
+                        value_range=(lim.v_min, lim.v_max),
+                    ),
+                )
+                rec.log(
+                    "/analysis/closing_share",
+                    rr.Tensor(
+                        _image(share[:, :, k]), dim_names=["y", "x"], value_range=(-1.0, 1.0)
+                    ),
+                )
+                own_vec = np.tile(
+                    [math.cos(own) * length, math.sin(own) * length], (len(origins), 1)
+                ).astype(np.float32)
+                rec.log(
+                    "/analysis/field/drone",
+                    rr.Arrows2D(origins=origins, vectors=own_vec, colors=(160, 160, 160)),
+                )
+                chosen = a.heading[:, :, k].numpy().ravel()
+                vec = length * np.stack((np.cos(chosen), np.sin(chosen)), -1)
+                colors = np.where((chosen >= 0)[:, None], [[30, 90, 220]], [[220, 60, 40]])
+                rec.log(
+                    "/analysis/field/chosen",
+                    rr.Arrows2D(origins=origins, vectors=vec.astype(np.float32), colors=colors),
+                )
+                for name in CHECKS:
+                    sel = a.flags[name][:, :, k].numpy().ravel() if name in a.flags else None
+                    centers = origins[sel] if sel is not None else origins[:0]
+                    rec.log(
+                        f"/analysis/field/flags/{name}",
+                        rr.Boxes2D(
+                            centers=centers,
+                            half_sizes=np.tile(half, (len(centers), 1)),
+                            colors=FLAG_COLORS[name],
+                            labels=[name] * len(centers),
+                        ),
+                    )
+            rec.flush()
+        finally:
+            rec.disconnect()

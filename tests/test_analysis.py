@@ -1,0 +1,142 @@
+"""Local analysis: the consistency checks find planted flaws and pass a clean policy."""
+
+import math
+
+import pytest
+import torch
+from tensordict.nn import TensorDictModule
+
+from rlctl.analysis.consistency import ChecksSpec, analyze_controller, run_checks
+from rlctl.analysis.grid import GridError, GridSpec
+from rlctl.controllers.baselines import (
+    CONTROLLER_KEYS,
+    ControlSpec,
+    Proportional,
+    proportional_command,
+)
+from rlctl.controllers.registry import make_controller, with_safeguards
+from rlctl.controllers.safeguards import SafeguardSpec
+from rlctl.sim.physics import FlightLimits, normalize_command
+
+LIMITS = FlightLimits()
+CONTROL = ControlSpec()
+SPEC = GridSpec(x_max=30000, y_max=30000, dx=3000, dy=3000, dtheta=15)
+
+
+class Flawed(torch.nn.Module):
+    """PROPORTIONAL with one planted flaw, chosen by ``kind``."""
+
+    def __init__(self, kind: str):
+        super().__init__()
+        self.kind = kind
+
+    def forward(self, rel_pos, rel_heading, speed, set_velocity):
+        heading, cmd_speed = proportional_command(rel_pos, set_velocity, LIMITS, CONTROL)
+        x, y = rel_pos[..., 0], rel_pos[..., 1]
+        if self.kind == "asymmetric":  # a bias to the left
+            heading = (heading + math.radians(20)).clamp(-1.2, 1.2)
+        elif self.kind == "discontinuous":  # a band where the heading flips side
+            band = (x > 8000) & (x < 16000)
+            heading = torch.where(band, -heading.sign() * 1.3, heading)
+        elif self.kind == "straight_far_out":  # the paper's flaw beyond y = 20 km
+            far = y.abs() > 20000
+            heading = torch.where(far, torch.zeros_like(heading), heading)
+            cmd_speed = torch.where(far, torch.full_like(cmd_speed, LIMITS.swarm_speed), cmd_speed)
+        elif self.kind == "wrong_way":  # turns back when far ahead
+            heading = torch.where(x > 20000, torch.full_like(heading, 2.5), heading)
+        return normalize_command(heading, cmd_speed, LIMITS)
+
+
+def flagged(module) -> dict[str, int]:
+    policy = TensorDictModule(module, in_keys=CONTROLLER_KEYS, out_keys=["action"])
+    analysis = analyze_controller(policy, SPEC, LIMITS)
+    report = run_checks(analysis, ChecksSpec())
+    return {name: r["flagged"] for name, r in report.items()}, analysis
+
+
+def test_clean_analytic_policy_is_not_flagged():
+    counts, _ = flagged(Proportional(LIMITS, CONTROL))
+    assert counts == {"symmetry": 0, "discontinuity": 0, "goal_progress": 0, "direction": 0}
+
+
+def test_asymmetric_policy_is_flagged_for_symmetry():
+    counts, _ = flagged(Flawed("asymmetric"))
+    assert counts["symmetry"] > 0.5 * SPEC.shape[0] * SPEC.shape[1] * SPEC.shape[2]
+    assert counts["direction"] == 0 and counts["discontinuity"] == 0
+
+
+def test_discontinuous_policy_is_flagged_at_the_band_edges():
+    counts, analysis = flagged(Flawed("discontinuous"))
+    assert counts["discontinuity"] > 0
+    rel_pos, _ = SPEC.cells()
+    x = rel_pos[..., 0][analysis.flags["discontinuity"]]
+    assert ((x >= 6000) & (x <= 18000)).all()  # only around the band
+
+
+def test_straight_far_out_is_flagged_for_goal_progress_beyond_20km():
+    counts, analysis = flagged(Flawed("straight_far_out"))
+    assert counts["goal_progress"] > 0
+    rel_pos, _ = SPEC.cells()
+    y = rel_pos[..., 1][analysis.flags["goal_progress"]]
+    assert (y.abs() > 20000).all()
+
+
+def test_wrong_way_is_flagged_and_the_safeguards_clear_it():
+    counts, _ = flagged(Flawed("wrong_way"))
+    assert counts["direction"] > 0
+    policy = TensorDictModule(Flawed("wrong_way"), in_keys=CONTROLLER_KEYS, out_keys=["action"])
+    guarded = with_safeguards(policy, LIMITS, CONTROL, SafeguardSpec())
+    report = run_checks(analyze_controller(guarded, SPEC, LIMITS), ChecksSpec())
+    assert report["direction"]["flagged"] == 0
+
+
+def test_pursuit_breaks_the_direction_constraint_behind():
+    pursuit = make_controller("pursuit", LIMITS, CONTROL, SafeguardSpec())
+    report = run_checks(analyze_controller(pursuit, SPEC, LIMITS), ChecksSpec())
+    assert report["direction"]["flagged"] > 0
+
+
+def test_best_closing_matches_the_analytic_bounds():
+    analysis = analyze_controller(Proportional_policy(), SPEC, LIMITS)
+    x, y, _ = SPEC.axes()
+    best = analysis.best_closing
+    ix0, iy0 = len(x) // 2, len(y) // 2
+    behind = best[0, iy0]  # drone behind the set point: set point straight ahead
+    ahead = best[-1, iy0]
+    abeam = best[ix0, 0]
+    assert behind == pytest.approx(LIMITS.v_max - LIMITS.swarm_speed, rel=1e-3)
+    assert ahead == pytest.approx(LIMITS.swarm_speed, rel=1e-3)
+    assert abeam == pytest.approx(LIMITS.v_max, rel=1e-3)  # instantaneous, falling behind
+    assert abeam > math.sqrt(LIMITS.v_max**2 - LIMITS.swarm_speed**2)  # > sustained
+
+
+def Proportional_policy():  # noqa: N802
+    return TensorDictModule(
+        Proportional(LIMITS, CONTROL), in_keys=CONTROLLER_KEYS, out_keys=["action"]
+    )
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "allowed"),
+    [
+        ("dx", 0.0, "> 0"),
+        ("dy", -5.0, "> 0"),
+        ("x_max", 0.0, "> 0"),
+        ("y_max", -1.0, "> 0"),
+        ("dtheta", 7.0, "divisor of 360"),
+        ("dx", 50000.0, "(0, grid.x_max"),
+    ],
+)
+def test_bad_grid_specs_fail_naming_the_key(field, value, allowed):
+    spec = GridSpec(**{field: value})
+    with pytest.raises(GridError) as err:
+        spec.validate()
+    assert f"grid.{field}" in str(err.value) and allowed in str(err.value)
+
+
+def test_mirror_index_maps_each_slice_to_its_opposite():
+    spec = GridSpec(dtheta=30)
+    _, _, theta = spec.axes()
+    mirror = spec.mirror_theta_index()
+    wrapped = torch.remainder(theta + theta[mirror] + math.pi, 2 * math.pi) - math.pi
+    assert torch.allclose(wrapped, torch.zeros_like(wrapped), atol=1e-5)
