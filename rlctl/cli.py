@@ -25,14 +25,29 @@ def eval_app(cfg: DictConfig) -> float:
 
 @hydra.main(version_base=None, config_path="conf", config_name="train")
 def train_app(cfg: DictConfig) -> float:
+    """Returns the final spawn-ahead approach speed of ``rl`` (the Optuna objective).
+
+    In a multirun a failing job is recorded (``FAILED`` in its run directory) and returns
+    NaN, so the other jobs run and keep their results; a single run fails normally.
+    """
+    from hydra.types import RunMode
     from omegaconf import OmegaConf
 
+    from rlctl.sweep import record_failure
     from rlctl.train.loop import train
     from rlctl.train.schema import validate_train
 
-    train_cfg = OmegaConf.to_object(cfg)
-    validate_train(train_cfg)
-    summary = train(train_cfg, Path(HydraConfig.get().runtime.output_dir))
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        train_cfg = OmegaConf.to_object(cfg)
+        validate_train(train_cfg)
+        summary = train(train_cfg, run_dir)
+    except Exception as err:
+        if HydraConfig.get().mode != RunMode.MULTIRUN:
+            raise
+        record_failure(run_dir, err)
+        print(f"job {HydraConfig.get().job.num} failed: {err}", file=sys.stderr)
+        return float("nan")
     return summary.get("spawn_ahead", {}).get("rl", {}).get("mean_approach_speed", float("nan"))
 
 
@@ -55,28 +70,27 @@ COMMANDS = {
     "discretize": _analysis_app("discretize", "run_discretize"),
     "export-c": _analysis_app("export_c", "run_export_c"),
 }
-EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+USAGE = (
+    f"usage: rlctl {{{','.join(COMMANDS)}}} [hydra overrides]  (rlctl eval --help)\n"
+    "       rlctl compare SWEEP_DIR [RUN_DIR ...] | rlctl view RUN_DIR [--web]"
+)
 
 
-def _search_path_override() -> list[str]:
-    """Let Hydra find ``experiments/experiment/*.yaml`` (repo checkout or the current dir)."""
-    dirs = [p for p in (Path.cwd() / "experiments", EXPERIMENTS) if p.is_dir()]
-    if not dirs or any(a.startswith("hydra.searchpath") for a in sys.argv):
-        return []
-    unique = list(dict.fromkeys(str(p) for p in dirs))
-    return ["hydra.searchpath=[" + ",".join(f"file://{p}" for p in unique) + "]"]
-
-
-USAGE = f"usage: rlctl {{{','.join(COMMANDS)}}} [hydra overrides]  (rlctl eval --help)"
+PLAIN_COMMANDS = {"compare": "rlctl.compare.job", "view": "rlctl.view"}
+"""Commands over existing run directories: argparse, not Hydra (they compose no config)."""
 
 
 def main() -> None:
+    if len(sys.argv) >= 2 and sys.argv[1] in PLAIN_COMMANDS:
+        import importlib
+
+        importlib.import_module(PLAIN_COMMANDS[sys.argv[1]]).main(sys.argv[2:])
+        return
     if len(sys.argv) < 2 or sys.argv[1] not in COMMANDS:
         print(USAGE, file=sys.stderr)
         raise SystemExit(2)
     command = sys.argv.pop(1)
     sys.argv[0] = f"rlctl {command}"
-    sys.argv[1:1] = _search_path_override()
     COMMANDS[command]()
 
 

@@ -139,6 +139,37 @@ def test_resume_with_other_config_or_nothing_fails_clearly(trained, tmp_path):
     assert run.returncode != 0 and "no checkpoints/latest" in run.stderr
 
 
-def test_unbuilt_algorithm_is_rejected_not_silently_replaced(tmp_path):
-    run = _train(tmp_path / "ppo", "algo=ppo", check=False)
-    assert run.returncode != 0 and "algo.name='ppo'" in run.stderr
+def test_ppo_trains_resumes_and_evaluates(tmp_path):
+    run_dir = tmp_path / "ppo"
+    _train(run_dir, "experiment=ppo_full_action", "collector.total_frames=768")
+    rows = (run_dir / "train.csv").read_text().splitlines()
+    assert rows[0].startswith("frames,updates,loss_objective,loss_critic,loss_entropy")
+    assert [int(r.split(",")[0]) for r in rows[1:]] == [256, 512, 768]
+    assert int(rows[-1].split(",")[1]) == 3 * 4 * (256 // 64)  # batches x epochs x minibatches
+    assert (run_dir / "eval" / "summary.md").exists()
+    resumed = _train(
+        run_dir, "experiment=ppo_full_action", "collector.total_frames=768", f"resume={run_dir}"
+    )
+    assert resumed.returncode == 0
+    payload = load_policy_file(run_dir)
+    controller, cfg = load_rl_controller(run_dir, FlightLimits())
+    assert cfg.algo.name == "ppo" and payload["format"] == "rlctl-policy-1"
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("algo.name=a2c", "algo.name='a2c' is invalid: allowed sac or ppo"),
+        ("algo.batch_size=500000", "algo.batch_size=500000 is invalid: allowed in [1, replay"),
+        ("optim.lr=0", "optim.lr=0"),
+    ],
+)
+def test_bad_training_input_fails_before_work(tmp_path, override, message):
+    run = _train(tmp_path / "bad", override, check=False)
+    assert run.returncode != 0 and message in run.stderr
+    assert not (tmp_path / "bad" / "train.csv").exists()
+
+
+def test_ppo_batch_larger_than_a_collected_batch_is_rejected(tmp_path):
+    run = _train(tmp_path / "bad", "algo=ppo", "algo.batch_size=512", check=False)
+    assert "allowed in [1, collector.frames_per_batch=256]" in run.stderr

@@ -21,6 +21,7 @@ defaults:
   - scenario@scenario.out_of_domain: out_of_domain
   - _self_
   - optional experiment: null
+  - optional hparams_search: null
 
 seed: 0
 checkpoint_interval: 20000
@@ -35,3 +36,6 @@ hydra:
   sweep:
     dir: outputs/multirun/train/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
+  callbacks:
+    sweep_report:
+      _target_: rlctl.sweep.SweepReport

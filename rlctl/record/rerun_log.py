@@ -149,7 +149,7 @@ def _numpy(traces: dict, key: str, rows: int, episode: int) -> np.ndarray:
     return value
 
 
-def _log_episode(
+def log_episode(
     rec: rr.RecordingStream,
     base: str,
     traces: dict,
@@ -298,7 +298,7 @@ def write_eval_recording(
             }
             for (scenario, controller), batch in recorded.items():
                 for k, length in enumerate(batch.lengths.tolist()):
-                    _log_episode(
+                    log_episode(
                         rec,
                         episode_path(scenario, controller, k),
                         batch.traces,

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import torch
 from tensordict.nn import InteractionType, NormalParamExtractor, TensorDictModule
 from torch import nn
-from torchrl.collectors import Collector
+from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
@@ -61,7 +63,7 @@ def make_actor(cfg: TrainConfig, env: TransformedEnv) -> ProbabilisticActor:
         distribution_class=TanhNormal,
         distribution_kwargs={"low": -1.0, "high": 1.0},
         default_interaction_type=InteractionType.RANDOM,
-        return_log_prob=False,
+        return_log_prob=cfg.algo.name == "ppo",  # PPO's ratio needs the behaviour log-prob
     )
 
 
@@ -90,7 +92,7 @@ def make_sac_loss(cfg: TrainConfig, actor, qvalue, env) -> tuple[SACLoss, SoftUp
     return loss, SoftUpdate(loss, tau=cfg.algo.tau)
 
 
-def make_optimizers(cfg: TrainConfig, loss: SACLoss) -> dict[str, torch.optim.Optimizer]:
+def make_sac_optimizers(cfg: TrainConfig, loss: SACLoss) -> dict[str, torch.optim.Optimizer]:
     def adam(params):
         return torch.optim.Adam(params, lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
 
@@ -101,7 +103,30 @@ def make_optimizers(cfg: TrainConfig, loss: SACLoss) -> dict[str, torch.optim.Op
     }
 
 
+def make_algorithm(cfg: TrainConfig, env, actor):
+    """``algo`` group -> the update rule: SAC (off-policy) or PPO (on-policy)."""
+    from rlctl.train.ppo import PpoAlgorithm
+    from rlctl.train.sac import SacAlgorithm
+
+    return {"sac": SacAlgorithm, "ppo": PpoAlgorithm}[cfg.algo.name](cfg, env, actor)
+
+
 def make_collector(cfg: TrainConfig, env, actor, total_frames: int, init_random_frames: int):
+    """One in-process ``Collector`` over the batched env, or ``collector.workers`` processes.
+
+    With workers, each process steps its own batched env of ``num_envs / workers`` drones
+    (seeds ``seed + k``); batches come back stacked ``[workers, envs, time]``.
+    """
+    workers = cfg.collector.workers
+    if workers > 1:
+        per = cfg.collector.num_envs // workers
+        return MultiSyncCollector(
+            [partial(make_train_env, cfg, per, cfg.seed + k) for k in range(workers)],
+            actor,
+            frames_per_batch=cfg.collector.frames_per_batch,
+            total_frames=total_frames,
+            init_random_frames=init_random_frames,
+        )
     return Collector(
         env,
         actor,

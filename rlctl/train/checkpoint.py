@@ -26,12 +26,13 @@ class CheckpointError(RuntimeError):
     """A checkpoint or policy file that cannot be used, and why."""
 
 
-def save_checkpoint(run_dir: Path, frames: int, state: dict, replay_buffer) -> Path:
+def save_checkpoint(run_dir: Path, frames: int, state: dict, dump_buffer) -> Path:
+    """``dump_buffer(dir)`` writes the replay buffer (a no-op for on-policy algorithms)."""
     root = run_dir / "checkpoints"
     root.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=root, prefix=".tmp-"))
     torch.save({"format": CHECKPOINT_FORMAT, **state}, tmp / "state.pt")
-    replay_buffer.dumps(tmp / "replay_buffer")
+    dump_buffer(tmp / "replay_buffer")
     final = root / f"{frames:012d}"
     if final.exists():
         shutil.rmtree(final)

@@ -1,7 +1,8 @@
-"""The SAC training loop: collect with many envs, update at a fixed update-to-data ratio.
+"""The training loop: collect with many envs, let the algorithm update, log, evaluate.
 
 Read top to bottom like CleanRL: build, (resume), then one iteration per collected batch:
-extend the buffer, update, log, evaluate, checkpoint.
+update (SAC: replay buffer at a fixed update-to-data ratio; PPO: GAE + epochs), log,
+evaluate, checkpoint.
 """
 
 from __future__ import annotations
@@ -22,26 +23,11 @@ from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
 from rlctl.io import atomic_write_text
 from rlctl.train import checkpoint as ckpt
-from rlctl.train.builders import (
-    STORED_KEYS,
-    make_actor,
-    make_collector,
-    make_optimizers,
-    make_qvalue,
-    make_replay_buffer,
-    make_sac_loss,
-    make_train_env,
-)
+from rlctl.train.builders import make_actor, make_algorithm, make_collector, make_train_env
 from rlctl.train.schema import TrainConfig
 
-CSV_FIELDS = [
-    "frames",
-    "updates",
-    "loss_actor",
-    "loss_qvalue",
-    "loss_alpha",
-    "alpha",
-    "entropy",
+HEAD_FIELDS = ["frames", "updates"]
+TAIL_FIELDS = [
     "episode_reward",
     "episodes",
     "eval_scenario",
@@ -82,10 +68,10 @@ class TrainCsv:
     mlflow) under ``run_dir/logs``.
     """
 
-    def __init__(self, path: Path, resume_frames: int | None, backend: str = "csv"):
+    def __init__(self, path: Path, resume_frames: int | None, fields: list[str], backend="csv"):
         from torchrl.record.loggers import get_logger
 
-        self.path = path
+        self.path, self.fields = path, fields
         self.logger = get_logger(
             backend, logger_name=str(path.parent / "logs"), experiment_name="train"
         )
@@ -97,15 +83,15 @@ class TrainCsv:
         self._flush()
 
     def append(self, row: dict) -> None:
-        self.rows.append({k: row.get(k, "") for k in CSV_FIELDS})
+        self.rows.append({k: row.get(k, "") for k in self.fields})
         self._flush()
         for key, value in row.items():
             if key != "frames" and key != "eval_scenario" and value != "":
                 self.logger.log_scalar(key, float(value), step=int(row["frames"]))
 
     def _flush(self) -> None:
-        lines = [",".join(CSV_FIELDS)]
-        lines += [",".join(str(r[k]) for k in CSV_FIELDS) for r in self.rows]
+        lines = [",".join(self.fields)]
+        lines += [",".join(str(r[k]) for k in self.fields) for r in self.rows]
         atomic_write_text(self.path, "\n".join(lines) + "\n")
 
 
@@ -117,7 +103,8 @@ class EpisodeReturns:
 
     def add_batch(self, reward: torch.Tensor, done: torch.Tensor) -> list[float]:
         finished = []
-        reward, done = reward.reshape(*reward.shape[:2]), done.reshape(*done.shape[:2])
+        steps = reward.shape[-2]  # [..., time, 1]: any leading env/worker dims
+        reward, done = reward.reshape(-1, steps), done.reshape(-1, steps)
         for t in range(reward.shape[1]):
             self.running += reward[:, t]
             ended = done[:, t]
@@ -137,12 +124,10 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
     config_yaml = OmegaConf.to_yaml(OmegaConf.structured(replace(cfg, resume=None, progress=True)))
     torch.manual_seed(cfg.seed)
     env = make_train_env(cfg)
-    actor, qvalue = make_actor(cfg, env), make_qvalue(cfg, env)
+    actor = make_actor(cfg, env)
     with torch.no_grad():  # materialise lazy shapes
         actor(env.reset())
-    loss, target = make_sac_loss(cfg, actor, qvalue, env)
-    optims = make_optimizers(cfg, loss)
-    rb = make_replay_buffer(cfg)
+    algo = make_algorithm(cfg, env, actor)
     frames = updates = 0
     best = -math.inf
     wall0 = 0.0
@@ -157,10 +142,8 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
                 f"resume={cfg.resume}: its config differs from this run's; resume with the "
                 "same overrides (see its .hydra/overrides.yaml)"
             )
-        loss.load_state_dict(state["loss"])
-        for name, opt in optims.items():
-            opt.load_state_dict(state["optim"][name])
-        rb.loads(resume_from / "replay_buffer")
+        algo.load_state_dict(state)
+        algo.load_buffer(resume_from / "replay_buffer")
         frames, updates, best, wall0 = (
             state["frames"],
             state["updates"],
@@ -169,12 +152,15 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
         )
         torch.set_rng_state(state["torch_rng"])
         env.base_env.rng.set_state(state["env_rng"])
-    log = TrainCsv(run_dir / "train.csv", frames if resume_from else None, cfg.logger.backend)
+    fields = [*HEAD_FIELDS, *algo.metric_keys, *TAIL_FIELDS]
+    log = TrainCsv(
+        run_dir / "train.csv", frames if resume_from else None, fields, cfg.logger.backend
+    )
 
     remaining = cfg.collector.total_frames - frames
     if remaining > 0:
         collector = make_collector(
-            cfg, env, actor, remaining, max(0, cfg.collector.init_random_frames - frames)
+            cfg, env, actor, remaining, max(0, algo.init_random_frames - frames)
         )
         collector.set_seed(cfg.seed + frames)
         bar = tqdm(
@@ -193,25 +179,9 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
             t0, row_updates_before = time.perf_counter(), updates
             n = data.numel()
             frames += n
-            flat = data.reshape(-1)
-            rb.extend(flat.select(*STORED_KEYS))
-            row = {"frames": frames}
-            if frames >= cfg.collector.init_random_frames:
-                n_updates = max(1, round(cfg.algo.utd_ratio * n))
-                sums = {}
-                for _ in range(n_updates):
-                    out = loss(rb.sample())
-                    total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-                    for opt in optims.values():
-                        opt.zero_grad()
-                    total.backward()
-                    for opt in optims.values():
-                        opt.step()
-                    target.step()
-                    for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy"):
-                        sums[k] = sums.get(k, 0.0) + out[k].item()
-                updates += n_updates
-                row.update({k: _fmt(v / n_updates) for k, v in sums.items()})
+            n_updates, metrics = algo.update(data, frames)
+            updates += n_updates
+            row = {"frames": frames, **{k: _fmt(v) for k, v in metrics.items()}}
             finished = returns.add_batch(data["next", "reward"], data["next", "done"])
             row["updates"] = updates
             row["episodes"] = len(finished)
@@ -251,8 +221,7 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
                     frames,
                     {
                         "config": config_yaml,
-                        "loss": loss.state_dict(),
-                        "optim": {k: o.state_dict() for k, o in optims.items()},
+                        **algo.state_dict(),
                         "frames": frames,
                         "updates": updates,
                         "best": best,
@@ -260,7 +229,7 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
                         "torch_rng": torch.get_rng_state(),
                         "env_rng": env.base_env.rng.get_state(),
                     },
-                    rb,
+                    algo.dump_buffer,
                 )
         collector.shutdown()
         bar.close()

@@ -50,6 +50,8 @@ class CollectorSpec:
     frames_per_batch: int = 1024
     total_frames: int = 200_000
     init_random_frames: int = 5000
+    workers: int = 1
+    """Collector processes (torchrl ``MultiSyncCollector`` when > 1), num_envs split evenly."""
 
 
 @dataclass
@@ -117,7 +119,7 @@ def validate_train(cfg: TrainConfig) -> None:
     for key in ("eval.scenarios", "eval.final_scenarios"):
         for name in getattr(cfg.eval, key.split(".")[1]):
             _require(name in cfg.scenario, key, name, f"one of {names}")
-    _require(cfg.algo.name == "sac", "algo.name", cfg.algo.name, "sac (ppo is not built yet)")
+    _require(cfg.algo.name in ("sac", "ppo"), "algo.name", cfg.algo.name, "sac or ppo")
     _require(
         not cfg.variant.heading_only or cfg.variant.safeguards,
         "variant.heading_only",
@@ -127,6 +129,13 @@ def validate_train(cfg: TrainConfig) -> None:
     c = cfg.collector
     for key in ("num_envs", "frames_per_batch", "total_frames"):
         _require(getattr(c, key) >= 1, f"collector.{key}", getattr(c, key), ">= 1")
+    _require(c.workers >= 1, "collector.workers", c.workers, ">= 1")
+    _require(
+        c.num_envs % c.workers == 0,
+        "collector.num_envs",
+        c.num_envs,
+        f"a multiple of collector.workers={c.workers}",
+    )
     _require(
         c.frames_per_batch % c.num_envs == 0,
         "collector.frames_per_batch",
@@ -134,6 +143,24 @@ def validate_train(cfg: TrainConfig) -> None:
         f"a multiple of collector.num_envs={c.num_envs}",
     )
     _require(0 < cfg.algo.gamma < 1, "algo.gamma", cfg.algo.gamma, "in (0, 1)")
+    # a batch must fit in what it is drawn from: the replay buffer (SAC) or one batch (PPO)
+    pool, pool_key = (
+        (cfg.replay_buffer.size, "replay_buffer.size")
+        if cfg.algo.name == "sac"
+        else (c.frames_per_batch, "collector.frames_per_batch")
+    )
+    _require(
+        1 <= cfg.algo.batch_size <= pool,
+        "algo.batch_size",
+        cfg.algo.batch_size,
+        f"in [1, {pool_key}={pool}]",
+    )
+    if cfg.algo.name == "ppo":
+        _require(
+            0 < cfg.algo.clip_epsilon < 1, "algo.clip_epsilon", cfg.algo.clip_epsilon, "in (0, 1)"
+        )
+        _require(0 < cfg.algo.gae_lambda <= 1, "algo.gae_lambda", cfg.algo.gae_lambda, "in (0, 1]")
+        _require(cfg.algo.ppo_epochs >= 1, "algo.ppo_epochs", cfg.algo.ppo_epochs, ">= 1")
     _require(cfg.algo.utd_ratio > 0, "algo.utd_ratio", cfg.algo.utd_ratio, "> 0")
     _require(cfg.optim.lr > 0, "optim.lr", cfg.optim.lr, "> 0")
     _require(len(cfg.model.hidden) >= 1, "model.hidden", cfg.model.hidden, "at least one layer")

@@ -1,0 +1,73 @@
+"""``compare.png``: learning curves with 95 % bands per group, box plots per scenario."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from rlctl.compare.runs import Run  # noqa: E402
+from rlctl.compare.table import mean_ci  # noqa: E402
+from rlctl.io import atomic_path  # noqa: E402
+
+
+def _curve(run: Run) -> dict[int, float]:
+    return {
+        int(r["frames"]): float(r["eval_approach_speed"])
+        for r in run.train_rows
+        if r.get("eval_approach_speed")
+    }
+
+
+def comparison_figure(path: Path, groups: dict[str, list[Run]], controller: str = "rl") -> None:
+    scenarios = sorted({r["scenario"] for runs in groups.values() for x in runs for r in x.metrics})
+    fig, axes = plt.subplots(
+        1, 1 + len(scenarios), figsize=(5 * (1 + len(scenarios)), 4.2), squeeze=False
+    )
+    ax = axes[0][0]
+    for label, runs in groups.items():
+        curves = [_curve(r) for r in runs if _curve(r)]
+        if not curves:
+            continue
+        frames = sorted(set.intersection(*(set(c) for c in curves)))
+        stats = [mean_ci([c[f] for c in curves]) for f in frames]
+        mid = [m for m, _ in stats]
+        half = [h or 0.0 for _, h in stats]
+        ax.plot(frames, mid, marker="o", label=f"{label} ({len(curves)} runs)")
+        ax.fill_between(
+            frames,
+            [m - h for m, h in zip(mid, half, strict=True)],
+            [m + h for m, h in zip(mid, half, strict=True)],
+            alpha=0.2,
+        )
+    ax.set_xlabel("frames")
+    ax.set_ylabel("periodic eval approach speed (m/s)")
+    ax.set_title("learning curves (mean, 95 % CI)")
+    ax.grid(alpha=0.3)
+    if ax.lines:
+        ax.legend(fontsize=7)
+    for ax, scenario in zip(axes[0][1:], scenarios, strict=True):
+        data, labels = [], []
+        for label, runs in groups.items():
+            speeds = [
+                float(r["approach_speed"])
+                for x in runs
+                for r in x.metrics
+                if r["scenario"] == scenario and r["controller"] == controller
+            ]
+            if speeds:
+                data.append(speeds)
+                labels.append(label)
+        if data:
+            ax.boxplot(data, showfliers=False)
+            ax.set_xticks(range(1, len(labels) + 1), labels, rotation=20, fontsize=7, ha="right")
+        ax.set_title(f"{scenario}: {controller}, all episodes of all runs")
+        ax.set_ylabel("approach speed (m/s)")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=90)
+    plt.close(fig)

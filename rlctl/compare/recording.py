@@ -1,0 +1,113 @@
+"""``compare.rrd``: every run in one recording, under ``/runs/<id>/...``, to overlay.
+
+- ``/runs/<id>/learning/eval_approach_speed`` and ``/runs/<id>/learning/episode_reward``:
+  scalars on the ``frames`` timeline;
+- ``/runs/<id>/trajectories/<scenario>/rl/ep0/...``: one evaluated episode of the run's policy
+  per scenario (same seed for every run, so the runs fly the same initial condition), with
+  the layout of ``eval.rrd``;
+- ``/runs/<id>/config``: the keys that define its group, as text.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from rlctl.compare.runs import Run
+from rlctl.io import atomic_path
+from rlctl.record.rerun_log import APP_ID, CONTROLLER_COLORS, log_episode, recording_id
+
+
+def _escape(run_id: str) -> str:
+    return run_id.replace("/", "_").replace(" ", "_")
+
+
+def _trajectories(run: Run, scenarios: list[str]):
+    """(episodes by scenario, training config) of the run's ``rl`` policy, or None."""
+    from dataclasses import replace
+
+    from rlctl.controllers.rl import load_rl_controller
+    from rlctl.evaluate.runner import evaluate
+    from rlctl.train.loop import eval_config
+
+    try:
+        _, train_cfg = load_rl_controller(run.path, None)
+    except Exception:  # an eval run, or a run without a policy file: metrics only
+        return None
+    limits = train_cfg.env.limits()
+    ecfg = eval_config(train_cfg, scenarios, ["rl"], episodes=1, record=1)
+    ecfg = replace(ecfg, seed=0)
+    _, recorded = evaluate(ecfg, {"rl": lambda s, seed: load_rl_controller(run.path, limits)[0]})
+    return {scenario: batch for (scenario, _), batch in recorded.items()}, train_cfg
+
+
+def write_compare_recording(path: Path, groups: dict[str, list[Run]], run_id: str) -> None:
+    runs = [(label, r) for label, rs in groups.items() for r in rs]
+    scenarios = sorted({row["scenario"] for _, r in runs for row in r.metrics})
+    bp = rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.TimeSeriesView(
+                    name="eval approach speed (m/s)",
+                    contents="/runs/*/learning/eval_approach_speed",
+                ),
+                rrb.TimeSeriesView(
+                    name="episode reward", contents="/runs/*/learning/episode_reward"
+                ),
+            ),
+            rrb.Spatial2DView(name="example trajectories", origin="/runs"),
+        ),
+        collapse_panels=False,
+    )
+    with atomic_path(Path(path)) as tmp:
+        rec = rr.RecordingStream(APP_ID, recording_id=recording_id(run_id))
+        rec.save(tmp, default_blueprint=bp)
+        try:
+            rec.send_recording_name(run_id)
+            rec.log("/runs", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+            for label, run in runs:
+                base = f"/runs/{_escape(run.id)}"
+                color = CONTROLLER_COLORS[list(groups).index(label) % len(CONTROLLER_COLORS)]
+                rec.log(
+                    f"{base}/config",
+                    rr.TextDocument(f"group: {label}\nrun: {run.path}"),
+                    static=True,
+                )
+                for key in ("eval_approach_speed", "episode_reward"):
+                    rows = [r for r in run.train_rows if r.get(key)]
+                    if not rows:
+                        continue
+                    frames = np.array([int(r["frames"]) for r in rows], dtype=np.int64)
+                    values = np.array([float(r[key]) for r in rows])
+                    rec.log(
+                        f"{base}/learning/{key}",
+                        rr.SeriesLines(colors=color, names=f"{run.id} ({label})"),
+                        static=True,
+                    )
+                    rec.send_columns(
+                        f"{base}/learning/{key}",
+                        indexes=[rr.TimeColumn("frames", sequence=frames)],
+                        columns=rr.Scalars.columns(scalars=values),
+                    )
+                found = _trajectories(run, scenarios) if run.train_rows else None
+                if found is None:
+                    continue
+                batches, train_cfg = found
+                for scenario, batch in batches.items():
+                    log_episode(
+                        rec,
+                        f"{base}/trajectories/{scenario}/rl/ep0",
+                        batch.traces,
+                        0,
+                        int(batch.lengths[0]),
+                        dt=train_cfg.env.dt,
+                        zigzag_threshold_deg=train_cfg.zigzag_threshold,
+                        color=color,
+                        label=f"{run.id} {scenario}",
+                    )
+            rec.flush()
+        finally:
+            rec.disconnect()

@@ -1,0 +1,143 @@
+"""Find run directories, read what they measured, and group them by what differs.
+
+A run directory is one Hydra job: ``.hydra/config.yaml`` plus its evaluation
+(``eval/metrics.csv`` for ``rlctl train``, ``metrics.csv`` for ``rlctl eval``). Runs are
+grouped by the config keys whose values differ between runs, seeds and launch-only keys
+aside; a group ``name`` key (``variant.name``, ``algo.name``) stands for the keys of its
+group that it determines, so a label reads ``variant=heading_safeguards``.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from rlctl.evaluate.report import read_metrics_csv
+
+IGNORED = ("seed", "resume", "progress", "policy", "grid")
+"""Keys that say how or which repetition was launched, not what was compared."""
+ENV_PREFIXES = ("env.", "scenario.")
+NOT_PHYSICS = ("env.num_envs", "env.compile")
+
+
+class CompareError(ValueError):
+    """Run directories that cannot be compared, and why."""
+
+
+@dataclass
+class Run:
+    path: Path
+    id: str
+    config: dict
+    metrics: list[dict]
+    train_rows: list[dict] = field(default_factory=list)
+
+    @property
+    def wall_time(self) -> float | None:
+        if not self.train_rows or not self.train_rows[-1].get("wall_time"):
+            return None
+        return float(self.train_rows[-1]["wall_time"])
+
+
+def _flatten(tree, prefix="") -> dict:
+    out = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = tuple(value) if isinstance(value, list) else value
+    return out
+
+
+def _is_run(path: Path) -> bool:
+    return (path / ".hydra" / "config.yaml").exists()
+
+
+def load_run(path: Path, root: Path | None) -> Run:
+    config = _flatten(OmegaConf.to_container(OmegaConf.load(path / ".hydra" / "config.yaml")))
+    metrics_file = next(
+        (p for p in (path / "eval" / "metrics.csv", path / "metrics.csv") if p.exists()), None
+    )
+    if metrics_file is None:
+        raise CompareError(
+            f"{path}: a run directory without eval/metrics.csv or metrics.csv "
+            "(did it finish? see its FAILED file or log)"
+        )
+    train_rows = []
+    if (path / "train.csv").exists():
+        with open(path / "train.csv", newline="") as f:
+            train_rows = list(csv.DictReader(f))
+    run_id = str(path.relative_to(root)) if root and path != root else path.name
+    return Run(path, run_id, config, read_metrics_csv(metrics_file), train_rows)
+
+
+def discover(paths: list[Path]) -> tuple[list[Run], list[str]]:
+    """Runs under each path (a run directory or a sweep directory); skipped jobs and why."""
+    runs, skipped = [], []
+    for path in paths:
+        path = Path(path)
+        if not path.is_dir():
+            raise CompareError(f"{path}: no such directory")
+        if _is_run(path):
+            runs.append(load_run(path, None))
+            continue
+        jobs = sorted(p.parent.parent for p in path.glob("*/.hydra/config.yaml"))
+        if not jobs:
+            raise CompareError(f"{path}: no run directories in it (no */.hydra/config.yaml)")
+        for job in jobs:
+            try:
+                runs.append(load_run(job, path))
+            except CompareError as err:
+                skipped.append(str(err))
+    if not runs:
+        raise CompareError("no comparable runs: " + "; ".join(skipped))
+    return runs, skipped
+
+
+def differing_keys(runs: list[Run]) -> list[str]:
+    keys = sorted(set().union(*(r.config for r in runs)))
+    return [
+        k
+        for k in keys
+        if k.split(".")[-1] not in IGNORED and len({repr(r.config.get(k)) for r in runs}) > 1
+    ]
+
+
+def environment_mismatch(runs: list[Run]) -> list[str]:
+    """Physics or scenario keys that differ between runs: their numbers do not compare."""
+    return [
+        k
+        for k in differing_keys(runs)
+        if k.startswith(ENV_PREFIXES) and not k.startswith(NOT_PHYSICS)
+    ]
+
+
+def _collapse(keys: list[str], runs: list[Run]) -> list[str]:
+    """Drop ``p.x`` when ``p.name`` differs and determines it across the runs."""
+    kept = list(keys)
+    for name_key in [k for k in keys if k.endswith(".name")]:
+        prefix = name_key[: -len("name")]
+        implied = [k for k in kept if k.startswith(prefix) and k != name_key]
+        by_name = defaultdict(set)
+        for r in runs:
+            by_name[r.config.get(name_key)].add(tuple(repr(r.config.get(k)) for k in implied))
+        if all(len(v) == 1 for v in by_name.values()):
+            kept = [k for k in kept if k not in implied]
+    return kept
+
+
+def group_runs(runs: list[Run]) -> tuple[list[str], dict[str, list[Run]]]:
+    """(label keys, {label: runs}); one group per distinct value of the differing keys."""
+    keys = _collapse(differing_keys(runs), runs)
+    groups: dict[str, list[Run]] = defaultdict(list)
+    for run in runs:
+        parts = [
+            f"{k[: -len('.name')] if k.endswith('.name') else k}={run.config.get(k)}" for k in keys
+        ]
+        groups[", ".join(parts) or "all runs"].append(run)
+    return keys, dict(groups)

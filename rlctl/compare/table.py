@@ -1,0 +1,138 @@
+"""The comparison table: per group, controller and scenario, statistics across runs.
+
+Each run contributes its mean approach speed (a seed is one sample); the 95 % confidence
+interval is Student's t over the runs of a group.
+"""
+
+from __future__ import annotations
+
+import math
+from statistics import mean, stdev
+
+from rlctl.compare.runs import Run
+from rlctl.evaluate.report import _truthy
+
+T_975 = {
+    1: 12.706,
+    2: 4.303,
+    3: 3.182,
+    4: 2.776,
+    5: 2.571,
+    6: 2.447,
+    7: 2.365,
+    8: 2.306,
+    9: 2.262,
+    10: 2.228,
+    12: 2.179,
+    15: 2.131,
+    20: 2.086,
+    30: 2.042,
+}
+"""Two-sided 95 % quantiles of Student's t by degrees of freedom (1.96 beyond 30)."""
+
+COLUMNS = [
+    "group",
+    "controller",
+    "scenario",
+    "runs",
+    "mean_approach_speed",
+    "ci95",
+    "compliant_runs",
+    "violating_episodes",
+    "joined_fraction",
+    "worst_time_to_join",
+    "mean_wall_time",
+    "run_ids",
+]
+
+
+def t_quantile(df: int) -> float:
+    if df > 30:
+        return 1.96
+    return T_975[min(k for k in T_975 if k >= df)]
+
+
+def mean_ci(values: list[float]) -> tuple[float, float | None]:
+    """Mean and half-width of its 95 % interval (None from a single run)."""
+    if len(values) < 2:
+        return values[0], None
+    return mean(values), t_quantile(len(values) - 1) * stdev(values) / math.sqrt(len(values))
+
+
+def run_means(run: Run) -> dict[tuple[str, str], dict]:
+    """Per (controller, scenario): the run's own numbers over its episodes."""
+    by = {}
+    for row in run.metrics:
+        by.setdefault((row["controller"], row["scenario"]), []).append(row)
+    out = {}
+    for key, rows in by.items():
+        joined = [float(r["time_to_join"]) for r in rows if _truthy(r["success"])]
+        out[key] = {
+            "speed": mean(float(r["approach_speed"]) for r in rows),
+            "violating": sum(not _truthy(r["compliant"]) for r in rows),
+            "episodes": len(rows),
+            "joined": len(joined),
+            "worst": max(joined) if len(joined) == len(rows) else None,
+        }
+    return out
+
+
+def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
+    rows = []
+    for label, runs in groups.items():
+        per_run = [run_means(r) for r in runs]
+        keys = sorted(set().union(*per_run), key=lambda k: (k[1], k[0]))
+        for controller, scenario in keys:
+            stats = [m[(controller, scenario)] for m in per_run if (controller, scenario) in m]
+            speed, ci = mean_ci([s["speed"] for s in stats])
+            worst = [s["worst"] for s in stats]
+            walls = [r.wall_time for r in runs if r.wall_time is not None]
+            rows.append(
+                {
+                    "group": label,
+                    "controller": controller,
+                    "scenario": scenario,
+                    "runs": len(stats),
+                    "mean_approach_speed": speed,
+                    "ci95": ci,
+                    "compliant_runs": sum(s["violating"] == 0 for s in stats),
+                    "violating_episodes": sum(s["violating"] for s in stats),
+                    "joined_fraction": sum(s["joined"] for s in stats)
+                    / sum(s["episodes"] for s in stats),
+                    "worst_time_to_join": None if None in worst else max(worst),
+                    "mean_wall_time": mean(walls) if walls else None,
+                    "run_ids": " ".join(r.id for r in runs),
+                }
+            )
+    return rows
+
+
+def markdown(rows: list[dict], keys: list[str], skipped: list[str], mismatch: list[str]) -> str:
+    def num(v, digits=1):
+        return "—" if v is None else f"{v:.{digits}f}"
+
+    out = ["# Comparison", ""]
+    out.append(f"Groups differ in: {', '.join(keys) if keys else 'nothing (one group)'}.")
+    if mismatch:
+        out += [
+            "",
+            f"**Warning: runs differ in environment parameters ({', '.join(mismatch)})"
+            "; their numbers are not comparable.**",
+        ]
+    out += [
+        "",
+        "| group | controller | scenario | runs | approach speed (m/s) ± 95 % CI | "
+        "compliant runs | joined | worst time to join (s) | wall time (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        ci = "" if r["ci95"] is None else f" ± {r['ci95']:.1f}"
+        out.append(
+            f"| {r['group']} | {r['controller']} | {r['scenario']} | {r['runs']} | "
+            f"{r['mean_approach_speed']:.1f}{ci} | {r['compliant_runs']}/{r['runs']} | "
+            f"{100 * r['joined_fraction']:.1f} % | {num(r['worst_time_to_join'], 0)} | "
+            f"{num(r['mean_wall_time'], 0)} |"
+        )
+    if skipped:
+        out += ["", "Skipped (not comparable):", *[f"- {s}" for s in skipped]]
+    return "\n".join(out) + "\n"

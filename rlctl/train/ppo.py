@@ -1,0 +1,93 @@
+"""PPO (torchrl ``ClipPPOLoss`` + ``GAE``), on-policy, as the paper also compared.
+
+Per collected batch: advantages by GAE over each env's trajectory, then ``ppo_epochs``
+passes over the batch in shuffled minibatches of ``batch_size`` (a ``TensorDictReplayBuffer``
+with ``SamplerWithoutReplacement``, as in TorchRL's sota-implementations/ppo).
+"""
+
+from __future__ import annotations
+
+import torch
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers import SamplerWithoutReplacement
+from torchrl.modules import MLP, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from rlctl.train.builders import ACTIVATION
+from rlctl.train.schema import TrainConfig
+
+PPO_METRICS = ["loss_objective", "loss_critic", "loss_entropy", "entropy"]
+MAX_GRAD_NORM = 1.0
+
+
+def make_critic(cfg: TrainConfig, env) -> ValueOperator:
+    net = MLP(
+        in_features=env.observation_spec["observation"].shape[-1],
+        out_features=1,
+        num_cells=list(cfg.model.hidden),
+        activation_class=ACTIVATION[cfg.model.activation],
+    )
+    return ValueOperator(net, in_keys=["observation"])
+
+
+class PpoAlgorithm:
+    metric_keys = PPO_METRICS
+    buffer = None
+    init_random_frames = 0
+
+    def __init__(self, cfg: TrainConfig, env, actor):
+        self.cfg = cfg
+        critic = make_critic(cfg, env)
+        with torch.no_grad():
+            critic(env.reset())
+        self.advantage = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.gae_lambda, value_network=critic)
+        self.loss = ClipPPOLoss(
+            actor_network=actor,
+            critic_network=critic,
+            clip_epsilon=cfg.algo.clip_epsilon,
+            entropy_coeff=cfg.algo.entropy_coef,
+            normalize_advantage=True,
+        )
+        self.optim = torch.optim.Adam(
+            self.loss.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay
+        )
+        self.minibatches = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.collector.frames_per_batch),
+            sampler=SamplerWithoutReplacement(),
+            batch_size=cfg.algo.batch_size,
+        )
+
+    def update(self, data, frames: int) -> tuple[int, dict[str, float]]:
+        with torch.no_grad():
+            self.advantage(data)
+        self.minibatches.empty()
+        self.minibatches.extend(data.reshape(-1))
+        per_epoch = max(1, data.numel() // self.cfg.algo.batch_size)
+        sums = dict.fromkeys(PPO_METRICS, 0.0)
+        n_updates = 0
+        for _ in range(self.cfg.algo.ppo_epochs):
+            for _ in range(per_epoch):
+                out = self.loss(self.minibatches.sample())
+                total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                self.optim.zero_grad()
+                total.backward()
+                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), MAX_GRAD_NORM)
+                self.optim.step()
+                for k in PPO_METRICS:
+                    sums[k] += out[k].item()
+                n_updates += 1
+        return n_updates, {k: v / n_updates for k, v in sums.items()}
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "optim": {"ppo": self.optim.state_dict()}}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.optim.load_state_dict(state["optim"]["ppo"])
+
+    def dump_buffer(self, path) -> None:
+        """On-policy: nothing outlives a batch."""
+
+    def load_buffer(self, path) -> None:
+        """On-policy: nothing to restore."""

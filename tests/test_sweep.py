@@ -1,0 +1,178 @@
+"""Sweeps (Hydra multirun, joblib), failed jobs, ``rlctl compare`` and ``rlctl view``."""
+
+import csv
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from statistics import mean
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from rlctl.compare.job import run_compare
+from rlctl.compare.runs import CompareError
+from rlctl.compare.table import mean_ci
+from rlctl.evaluate.report import read_metrics_csv
+
+from .test_train import TINY
+
+RLCTL = str(Path(sys.executable).parent / "rlctl")
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP_TINY = [a for a in TINY if not a.startswith("collector.total_frames")] + [
+    "collector.total_frames=512"
+]
+
+
+def _rlctl(*args, check=True):
+    run = subprocess.run([RLCTL, *args], capture_output=True, text=True, cwd=ROOT, timeout=900)
+    if check:
+        assert run.returncode == 0, run.stderr[-3000:]
+    return run
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    sweep_dir = tmp_path_factory.mktemp("sweep") / "s"
+    _rlctl(
+        "train",
+        "-m",
+        "experiment=sac_full_action,sac_heading_safeguards",
+        "seed=0,1",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        *SWEEP_TINY,
+        f"hydra.sweep.dir={sweep_dir}",
+    )
+    return sweep_dir
+
+
+def test_multirun_gives_each_job_its_run_directory(sweep):
+    jobs = sorted(p.name for p in sweep.iterdir() if (p / ".hydra").is_dir())
+    assert jobs == ["0", "1", "2", "3"]
+    for job in jobs:
+        assert (sweep / job / "eval" / "metrics.csv").exists()
+    assert "0 of 4 jobs not ok" in (sweep / "sweep.md").read_text()
+
+
+def test_compare_groups_by_variant_and_matches_the_runs(sweep):
+    out = run_compare([sweep], recording=True)
+    rows = list(csv.DictReader(open(out / "compare.csv")))
+    rl = {r["group"]: r for r in rows if r["controller"] == "rl"}
+    assert set(rl) == {"variant=full_action", "variant=heading_safeguards"}
+    variant_of = {
+        job.name: "full_action"
+        if "full_action" in (job / ".hydra/overrides.yaml").read_text()
+        else "heading_safeguards"
+        for job in sweep.iterdir()
+        if (job / ".hydra").is_dir()
+    }
+    for variant in ("full_action", "heading_safeguards"):
+        per_run = [
+            mean(
+                float(r["approach_speed"])
+                for r in read_metrics_csv(sweep / j / "eval/metrics.csv")
+                if r["controller"] == "rl"
+            )
+            for j, v in variant_of.items()
+            if v == variant
+        ]
+        row = rl[f"variant={variant}"]
+        expected, ci = mean_ci(per_run)
+        assert int(row["runs"]) == 2
+        assert math.isclose(float(row["mean_approach_speed"]), expected, rel_tol=1e-9)
+        assert math.isclose(float(row["ci95"]), ci, rel_tol=1e-9)
+    paths = {str(p) for p in RrdReader(out / "compare.rrd").store().schema().entity_paths()}
+    assert {"/runs/0/learning/eval_approach_speed", "/runs/3/learning/eval_approach_speed"} <= paths
+    assert any(p.startswith("/runs/2/trajectories/spawn_ahead/rl/ep0/") for p in paths)
+    assert (out / "compare.png").stat().st_size > 0
+
+
+def test_ci_half_width_is_student_t():
+    m, half = mean_ci([1.0, 2.0, 3.0])
+    assert m == 2.0 and half == pytest.approx(4.303 * 1.0 / math.sqrt(3), rel=1e-6)
+    assert mean_ci([5.0]) == (5.0, None)
+
+
+def test_a_failed_job_is_reported_and_the_others_keep_their_results(tmp_path):
+    sweep_dir = tmp_path / "s"
+    _rlctl("train", "-m", "optim.lr=0.001,-1", *SWEEP_TINY, f"hydra.sweep.dir={sweep_dir}")
+    report = (sweep_dir / "sweep.md").read_text()
+    assert "1 of 2 jobs not ok" in report and "optim.lr=-1.0 is invalid" in report
+    assert (sweep_dir / "1" / "FAILED").exists()
+    assert (sweep_dir / "0" / "eval" / "metrics.csv").exists()
+    out = run_compare([sweep_dir], recording=False)
+    assert "Skipped" in (out / "compare.md").read_text()
+
+
+def test_compare_bad_inputs_fail_clearly_and_write_nothing(tmp_path, sweep):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(CompareError, match="no run directories"):
+        run_compare([tmp_path / "empty"])
+    broken = tmp_path / "broken"
+    shutil.copytree(sweep / "0", broken, ignore=shutil.ignore_patterns("eval"))
+    with pytest.raises(CompareError, match="without eval/metrics.csv"):
+        run_compare([broken])
+    a, b = tmp_path / "a", tmp_path / "b"
+    for run_dir, v_max in ((a, 200), (b, 180)):
+        _rlctl(
+            "eval",
+            "controllers=[proportional]",
+            "scenarios=[catch_up]",
+            "episodes=4",
+            f"env.v_max={v_max}",
+            "progress=false",
+            "record.episodes=0",
+            f"hydra.run.dir={run_dir}",
+        )
+    run = _rlctl("compare", str(a), str(b), "--out", str(tmp_path / "cmp"), check=False)
+    assert run.returncode == 2 and "env.v_max" in run.stderr
+    assert not (tmp_path / "cmp").exists()
+    run_compare([a, b], tmp_path / "cmp", allow_mixed_env=True, recording=False)
+    assert (
+        "Warning: runs differ in environment parameters"
+        in (tmp_path / "cmp/compare.md").read_text()
+    )
+
+
+@pytest.mark.parametrize(
+    ("override", "target"),
+    [
+        ("hydra/launcher=slurm", "SlurmLauncher"),
+        ("hydra/launcher=ray", "RayLauncher"),
+        ("hparams_search=sac_optuna", "OptunaSweeper"),
+    ],
+)
+def test_cluster_launchers_and_optuna_compose(override, target):
+    out = _rlctl("train", override, "--cfg", "hydra").stdout
+    assert target in out
+
+
+def test_optuna_sweep_maximises_the_returned_metric(tmp_path):
+    sweep_dir = tmp_path / "opt"
+    _rlctl(
+        "train",
+        "-m",
+        "hparams_search=sac_optuna",
+        "hydra.sweeper.n_trials=2",
+        *SWEEP_TINY,
+        f"hydra.sweep.dir={sweep_dir}",
+    )
+    results = (sweep_dir / "optimization_results.yaml").read_text()
+    assert "best_value" in results and "best_params" in results
+
+
+def test_view_finds_recordings_and_a_headless_screenshot_is_not_blank(sweep, tmp_path):
+    from PIL import Image
+
+    from rlctl.view import recordings, screenshot, viewer_command
+
+    files = recordings(sweep / "0")
+    assert any(f.name == "eval.rrd" for f in files)
+    assert viewer_command(files, web=True)[3:6] == ["--web-viewer", "--bind", "127.0.0.1"]
+    shot = screenshot([sweep / "0" / "eval" / "eval.rrd"], tmp_path / "shot.png", port=9931)
+    image = np.asarray(Image.open(shot).convert("RGB"))
+    assert image.shape[0] > 100 and image.std() > 5
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
