@@ -59,7 +59,7 @@ def test_multirun_gives_each_job_its_run_directory(sweep):
 
 def test_compare_groups_by_variant_and_matches_the_runs(sweep):
     out = run_compare([sweep], recording=True)
-    rows = list(csv.DictReader(open(out / "compare.csv")))
+    rows = list(csv.DictReader((out / "compare.csv").read_text().splitlines()))
     rl = {r["group"]: r for r in rows if r["controller"] == "rl"}
     assert set(rl) == {"variant=full_action", "variant=heading_safeguards"}
     variant_of = {
