@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from rlctl.controllers.baselines import ControlSpec
 from rlctl.controllers.registry import known_controllers
 from rlctl.controllers.safeguards import SafeguardSpec
+from rlctl.controllers.supervisor import SupervisorSpec, validate_zone_map
 from rlctl.sim.physics import FlightLimits
 from rlctl.sim.scenario import ScenarioSpec
 
@@ -83,9 +84,11 @@ class EvalConfig:
     """Trained policy (policy file or training run directory) for the ``rl`` controller."""
     grid: str | None = None
     """Grid file from ``rlctl discretize`` for the ``grid`` controller (DISCRETE RL)."""
+    supervisor: SupervisorSpec = field(default_factory=SupervisorSpec)
+    """Allocation map of the ``supervised`` controller (group ``supervisor``)."""
 
 
-LEARNED_CONTROLLERS = ["rl", "rl+safeguards", "grid", "grid+safeguards"]
+LEARNED_CONTROLLERS = ["rl", "rl+safeguards", "grid", "grid+safeguards", "supervised"]
 """Controllers loaded from files: ``rl`` from ``policy=``, ``grid`` from ``grid=``."""
 
 
@@ -114,6 +117,7 @@ def register_schemas() -> None:
         ("reward", RewardSpec),
         ("scenario", ScenarioSpec),
         ("grid_spec", an.GridSpec),
+        ("supervisor", SupervisorSpec),
         ("checks", an.ChecksSpec),
     ]:
         cs.store(group=group, name=f"{group}_schema", node=node)
@@ -201,17 +205,18 @@ def validate_eval(cfg: EvalConfig) -> None:
     )
     for name in cfg.controllers:
         _require(name in allowed, "controllers", name, f"one of {allowed}")
-    for name, key, what in (
-        ("rl", "policy", "a policy file or run directory"),
-        ("grid", "grid", "a grid file from rlctl discretize"),
+    for users, key, what in (
+        (("rl",), "policy", "a policy file or run directory"),
+        (("grid", "supervised"), "grid", "a grid file from rlctl discretize"),
     ):
-        if any(c.partition("+")[0] == name for c in cfg.controllers):
+        if any(c.partition("+")[0] in users for c in cfg.controllers):
             _require(
                 getattr(cfg, key) is not None,
                 key,
                 getattr(cfg, key),
-                f"{what} when controllers include {name}",
+                f"{what} when controllers include {' or '.join(users)}",
             )
+    validate_zone_map(cfg.supervisor)
     _require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
     _require(cfg.record.episodes >= 0, "record.episodes", cfg.record.episodes, ">= 0")
     _require(cfg.zigzag_threshold >= 0, "zigzag_threshold", cfg.zigzag_threshold, ">= 0 degrees")

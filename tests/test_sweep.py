@@ -164,6 +164,10 @@ def test_optuna_sweep_maximises_the_returned_metric(tmp_path):
     assert "best_value" in results and "best_params" in results
 
 
+@pytest.mark.skipif(
+    not list(Path("/usr/share/vulkan/icd.d").glob("*.json")),
+    reason="no Vulkan driver (.ci/run installs Debian's mesa-vulkan-drivers)",
+)
 def test_view_finds_recordings_and_a_headless_screenshot_is_not_blank(sweep, tmp_path):
     from PIL import Image
 

@@ -5,6 +5,7 @@ defaults:
   - control: default
   - safeguards: default
   - reward: default
+  - supervisor: default
   - scenario@scenario.train: train
   - scenario@scenario.catch_up: catch_up
   - scenario@scenario.close_up: close_up

@@ -22,18 +22,24 @@ def learned_policies(cfg: EvalConfig) -> dict[str, PolicyFactory]:
     from rlctl.controllers.rl import load_rl_controller
 
     limits, factories = cfg.env.limits(), {}
-    wanted = {c for c in cfg.controllers if c.partition("+")[0] in ("rl", "grid")}
+    wanted = {c for c in cfg.controllers if c.partition("+")[0] in ("rl", "grid", "supervised")}
     variant = None
     if cfg.policy is not None and any(c.startswith("rl") for c in wanted):
         _, train_cfg = load_rl_controller(cfg.policy, limits)
         variant = train_cfg.variant.name
     grid = None
-    if cfg.grid is not None and any(c.startswith("grid") for c in wanted):
+    if cfg.grid is not None and any(c.startswith(("grid", "supervised")) for c in wanted):
         grid = load_grid(cfg.grid, expect_variant=variant)
         grid_cfg = grid.train_config()
     for name in wanted:
         forced = name.endswith("+safeguards") or None
-        if name.startswith("rl"):
+        if name == "supervised":
+            from rlctl.controllers.supervisor import supervised_controller
+
+            factories[name] = lambda s, seed: supervised_controller(
+                cfg.supervisor, grid, limits, cfg.control, cfg.safeguards
+            )
+        elif name.startswith("rl"):
             factories[name] = lambda s, seed, f=forced: load_rl_controller(cfg.policy, limits, f)[0]
         else:
             factories[name] = lambda s, seed, f=bool(forced): grid.controller(
@@ -67,7 +73,12 @@ def run_eval(
             properties={"config": yaml, "seed": str(eval_cfg.seed)},
             dt=eval_cfg.env.dt,
             zigzag_threshold_deg=eval_cfg.zigzag_threshold,
+            supervisor=eval_cfg.supervisor if "supervised" in eval_cfg.controllers else None,
         )
+    if "supervised" in eval_cfg.controllers:
+        from rlctl.record.plots import allocation_map
+
+        allocation_map(run_dir / "allocation_map.png", eval_cfg.supervisor)
     print(table)
     print(f"run directory: {run_dir}")
     return summary

@@ -52,7 +52,7 @@ def run_episodes(env, policy, *, zigzag_threshold: float, record: int = 0) -> Ep
     tracker = EpisodeTracker(td, env.base_env.limits.dt, zigzag_threshold)
     record = min(record, td.batch_size[0])
     frames = [] if record else None
-    keys = TRACE_KEYS + SAFEGUARD_FLAGS
+    keys = TRACE_KEYS + SAFEGUARD_FLAGS + ["zone"]
     for _ in range(env.base_env.max_steps):
         td = policy(td)
         if frames is not None:

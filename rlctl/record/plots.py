@@ -66,3 +66,37 @@ def learning_curve(path: Path, train_csv: Path) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
+
+
+def allocation_map(path: Path, supervisor) -> None:
+    """The supervisor's zones in the drone-minus-set-position plane, coloured by controller."""
+    from rlctl.controllers.supervisor import drawing_radius, zone_polygon
+
+    colours = {"rl": "tab:blue", "proportional": "tab:green", "pursuit": "tab:orange"}
+    r_max = drawing_radius(supervisor)
+    fig, ax = plt.subplots(figsize=(6, 6))
+    for zone in supervisor.zones:
+        xy = [(x / 1000, y / 1000) for x, y in zone_polygon(zone, r_max)]
+        ax.fill(
+            *zip(*xy, strict=True),
+            color=colours.get(zone.controller, "0.6"),
+            alpha=0.35,
+            label=f"{zone.name}: {zone.controller}",
+        )
+    ax.plot([0], [0], "k*", markersize=12, label="set position")
+    ax.annotate(
+        "swarm",
+        xy=(0.9 * r_max / 1000, -0.9 * r_max / 1000),
+        xytext=(0.5 * r_max / 1000, -0.9 * r_max / 1000),
+        arrowprops={"arrowstyle": "->"},
+    )
+    ax.set_aspect("equal")
+    ax.set_xlabel("x: drone - set position, along the swarm (km)")
+    ax.set_ylabel("y (km)")
+    ax.set_title(f"allocation map '{supervisor.name}'")
+    ax.legend(fontsize=8, loc="upper left")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    plt.close(fig)

@@ -160,6 +160,7 @@ def log_episode(
     zigzag_threshold_deg: float,
     color: tuple[int, int, int],
     label: str,
+    zone_names: list[str] | None = None,
 ) -> None:
     rows = length + 1
 
@@ -239,6 +240,17 @@ def log_episode(
             ),
         )
 
+    if "zone" in traces and length > 0:  # the supervisor's allocation, logged as it switches
+        zone = _numpy(traces, "zone", length, episode).astype(np.int64)
+        switches = np.concatenate(([0], np.flatnonzero(np.diff(zone)) + 1))
+        names = zone_names or []
+        text = [f"zone {names[z] if 0 <= z < len(names) else z}" for z in zone[switches].tolist()]
+        rec.send_columns(
+            f"{base}/events/zone",
+            indexes=_time_columns(switches, dt),
+            columns=rr.TextLog.columns(text=text, level=["INFO"] * len(text)),
+        )
+
     broken = np.flatnonzero(get("violation").astype(bool))
     if len(broken):
         text = [
@@ -250,6 +262,33 @@ def log_episode(
             indexes=_time_columns(broken, dt),
             columns=rr.TextLog.columns(text=text, level=["ERROR"] * len(broken)),
         )
+
+
+ZONE_COLORS = {"rl": (40, 120, 230), "proportional": (90, 200, 120), "pursuit": (230, 150, 40)}
+
+
+def log_allocation_map(rec: rr.RecordingStream, supervisor) -> None:
+    """``/supervisor/map/<zone>``: each zone's outline (m, relative frame), by controller."""
+    from rlctl.controllers.supervisor import drawing_radius, zone_polygon
+
+    r_max = drawing_radius(supervisor)
+    rec.log("/supervisor", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    for zone in supervisor.zones:
+        rec.log(
+            f"/supervisor/map/{zone.name}",
+            rr.LineStrips2D(
+                [zone_polygon(zone, r_max)],
+                colors=ZONE_COLORS.get(zone.controller, (120, 120, 120)),
+                labels=[f"{zone.name}: {zone.controller}"],
+                radii=rr.components.Radius.ui_points(2.0),
+            ),
+            static=True,
+        )
+    rec.log(
+        "/supervisor/map/set_position",
+        rr.Points2D([[0.0, 0.0]], labels=["set position"]),
+        static=True,
+    )
 
 
 def _time_columns(steps: np.ndarray, dt: float) -> list[rr.TimeColumn]:
@@ -267,6 +306,7 @@ def write_eval_recording(
     properties: dict[str, str],
     dt: float,
     zigzag_threshold_deg: float,
+    supervisor=None,
 ) -> None:
     """Write the recorded episodes of an evaluation to ``path`` (an ``.rrd``), atomically.
 
@@ -296,6 +336,10 @@ def write_eval_recording(
             colors = {
                 c: CONTROLLER_COLORS[i % len(CONTROLLER_COLORS)] for i, c in enumerate(controllers)
             }
+            zone_names = None
+            if supervisor is not None:
+                zone_names = [f"{z.name} ({z.controller})" for z in supervisor.zones]
+                log_allocation_map(rec, supervisor)
             for (scenario, controller), batch in recorded.items():
                 for k, length in enumerate(batch.lengths.tolist()):
                     log_episode(
@@ -308,6 +352,7 @@ def write_eval_recording(
                         zigzag_threshold_deg=zigzag_threshold_deg,
                         color=colors[controller],
                         label=f"{scenario}/{controller}/ep{k}",
+                        zone_names=zone_names,
                     )
             rec.flush()
         finally:

@@ -85,6 +85,7 @@ def make_sac_loss(cfg: TrainConfig, actor, qvalue, env) -> tuple[SACLoss, SoftUp
         qvalue_network=qvalue,
         num_qvalue_nets=2,
         alpha_init=cfg.algo.alpha_init,
+        target_entropy="auto" if cfg.algo.target_entropy is None else cfg.algo.target_entropy,
         delay_qvalue=True,
         action_spec=env.action_spec[0],
     )

@@ -29,6 +29,8 @@ class AlgoSpec:
     gamma: float = 0.99
     tau: float = 0.005
     alpha_init: float = 1.0
+    target_entropy: float | None = None
+    """SAC entropy target; None = -dim(action) (TorchRL's "auto"). Lower = less noise."""
     batch_size: int = 256
     utd_ratio: float = 0.05
     """Gradient updates per collected frame."""

@@ -5,3 +5,4 @@ tau: 0.005
 alpha_init: 1.0
 batch_size: 256
 utd_ratio: 0.05
+target_entropy: null   # -dim(action)
