@@ -14,6 +14,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from rlctl.controllers.baselines import ControlSpec
+from rlctl.controllers.optimal import OptimalSpec
 from rlctl.controllers.registry import known_controllers
 from rlctl.controllers.safeguards import SafeguardSpec
 from rlctl.controllers.supervisor import SupervisorSpec, validate_zone_map
@@ -85,11 +86,15 @@ class EvalConfig:
     grid: str | None = None
     """Grid file from ``rlctl discretize`` for the ``grid`` controller (DISCRETE RL)."""
     supervisor: SupervisorSpec = field(default_factory=SupervisorSpec)
+    optimal: OptimalSpec = field(default_factory=OptimalSpec)
+    """Sampling-MPC settings of the ``optimal`` reference."""
     """Allocation map of the ``supervised`` controller (group ``supervisor``)."""
 
 
 LEARNED_CONTROLLERS = ["rl", "rl+safeguards", "grid", "grid+safeguards", "supervised"]
 """Controllers loaded from files: ``rl`` from ``policy=``, ``grid`` from ``grid=``."""
+REFERENCE_CONTROLLERS = ["optimal"]
+"""The physical-limit reference (sampling MPC per scenario), not a flight controller."""
 
 
 def register_schemas() -> None:
@@ -199,7 +204,7 @@ def validate_eval(cfg: EvalConfig) -> None:
     )
     for name in cfg.scenarios:
         _require(name in cfg.scenario, "scenarios", name, f"one of {sorted(cfg.scenario)}")
-    allowed = [*known_controllers(), *LEARNED_CONTROLLERS]
+    allowed = [*known_controllers(), *LEARNED_CONTROLLERS, *REFERENCE_CONTROLLERS]
     _require(
         len(cfg.controllers) > 0, "controllers", cfg.controllers, f"a non-empty list of {allowed}"
     )
@@ -217,6 +222,15 @@ def validate_eval(cfg: EvalConfig) -> None:
                 f"{what} when controllers include {' or '.join(users)}",
             )
     validate_zone_map(cfg.supervisor)
+    for key in ("candidates", "horizon"):
+        value = getattr(cfg.optimal, key)
+        _require(value >= 2, f"optimal.{key}", value, ">= 2")
+    _require(
+        0 < cfg.optimal.max_heading <= 90,
+        "optimal.max_heading",
+        cfg.optimal.max_heading,
+        "in (0, 90] degrees",
+    )
     _require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
     _require(cfg.record.episodes >= 0, "record.episodes", cfg.record.episodes, ">= 0")
     _require(cfg.zigzag_threshold >= 0, "zigzag_threshold", cfg.zigzag_threshold, ">= 0 degrees")

@@ -48,6 +48,25 @@ def learned_policies(cfg: EvalConfig) -> dict[str, PolicyFactory]:
     return factories
 
 
+def reference_policies(cfg: EvalConfig) -> dict[str, PolicyFactory]:
+    """``optimal``: the sampling-MPC reference, told each scenario's end distance."""
+    if "optimal" not in cfg.controllers:
+        return {}
+    from tensordict.nn import TensorDictModule
+
+    from rlctl.controllers.baselines import CONTROLLER_KEYS
+    from rlctl.controllers.optimal import Optimal
+
+    limits = cfg.env.limits()
+
+    def factory(scenario: str, seed: int):
+        end = cfg.scenario[scenario].end_distance
+        module = Optimal(limits, cfg.control, end, spec=cfg.optimal, seed=seed)
+        return TensorDictModule(module, in_keys=CONTROLLER_KEYS, out_keys=["action"])
+
+    return {"optimal": factory}
+
+
 def run_eval(
     cfg: DictConfig | EvalConfig,
     run_dir: Path,
@@ -56,7 +75,7 @@ def run_eval(
     """Validate, evaluate, write metrics/summary/plots/recording; return the summary."""
     eval_cfg = cfg if isinstance(cfg, EvalConfig) else to_eval_config(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
-    policies = {**learned_policies(eval_cfg), **(policies or {})}
+    policies = {**learned_policies(eval_cfg), **reference_policies(eval_cfg), **(policies or {})}
     rows, recorded = evaluate(eval_cfg, policies)
     write_metrics_csv(run_dir / "metrics.csv", rows)
     summary = summarize(rows)

@@ -1,0 +1,36 @@
+"""The physical-limit reference: compliant, better than PROPORTIONAL, within the bounds."""
+
+import math
+
+import torch
+
+from rlctl.evaluate.job import reference_policies
+from rlctl.evaluate.report import summarize
+from rlctl.evaluate.runner import evaluate
+from rlctl.sim.physics import closing_speed_bound
+
+from .conftest import eval_config
+
+
+def test_optimal_respects_and_approaches_the_analytic_bounds():
+    cfg = eval_config(
+        "controllers=[optimal,proportional]",
+        "scenarios=[catch_up,spawn_ahead]",
+        "episodes=16",
+        "env.num_envs=16",
+        "record.episodes=0",
+    )
+    s = summarize(evaluate(cfg, reference_policies(cfg))[0])
+    lim = cfg.env.limits()
+    widest = math.atan2(3000.0, 10000.0)  # both spawn boxes: |lateral| <= 3 km, >= 10 km away
+    ahead_bound = float(closing_speed_bound(torch.tensor(widest), lim))
+    behind_bound = float(closing_speed_bound(torch.tensor(math.pi - widest), lim))
+    for scenario, bound, tight in (
+        ("catch_up", ahead_bound, lim.v_max - lim.swarm_speed),
+        ("spawn_ahead", behind_bound, lim.swarm_speed),
+    ):
+        opt, prop = s[scenario]["optimal"], s[scenario]["proportional"]
+        assert opt["compliant"] and opt["success_rate"] == 1.0
+        assert opt["mean_approach_speed"] > prop["mean_approach_speed"]
+        assert opt["mean_approach_speed"] <= bound
+        assert opt["mean_approach_speed"] >= 0.85 * tight  # close to the bound where it is tight
