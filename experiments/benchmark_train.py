@@ -7,7 +7,7 @@
    with ``torch.compile`` on the update step; collector frames/s alone.
 2. Time to threshold of ``rlctl train experiment=sac_heading_safeguards``: wall clock until
    the periodic spawn-ahead eval (100 episodes) is compliant and >= 1.5x PROPORTIONAL's on
-   the same episodes (eval every 10k frames).
+   the same episodes (eval every 5120 frames; eval time is not counted, on either side).
 3. SB3 SAC with its defaults on ``rlctl/DroneFormation-v0`` (same scenario, same reward,
    heading-only action with the safeguards), evaluated by the same evaluator on the same
    episodes every ``--sb3-eval-every`` seconds, to the threshold or the wall-clock budget.
@@ -146,11 +146,12 @@ def ours_to_threshold(cfg: TrainConfig, threshold: float, run_dir: Path) -> dict
     )
     return {
         "frames": int(hit["frames"]) if hit else None,
-        "seconds": float(hit["wall_time"]) if hit else None,
+        # training time: periodic evals excluded, as they are from SB3's clock below
+        "seconds": float(hit["wall_time"]) - float(hit["eval_time"]) if hit else None,
         "speed": float(hit["eval_approach_speed"]) if hit else None,
         "total_frames": int(last["frames"]),
         "total_updates": int(last["updates"]),
-        "total_seconds": float(last["wall_time"]),
+        "total_seconds": float(last["wall_time"]) - float(last["eval_time"]),
     }
 
 
@@ -215,12 +216,12 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--ours-frames", type=int, default=100_000)
     parser.add_argument("--sb3-budget", type=float, default=600.0)
-    parser.add_argument("--sb3-eval-every", type=float, default=60.0)
+    parser.add_argument("--sb3-eval-every", type=float, default=20.0)
     parser.add_argument("--out", default=str(RESULTS))
     args = parser.parse_args()
     cfg = train_config(
         f"collector.total_frames={args.ours_frames}",
-        "eval.interval_frames=10000",
+        "eval.interval_frames=5120",
         f"eval.episodes={EVAL_EPISODES}",
         "eval.final_episodes=100",
         "eval.final_scenarios=[spawn_ahead]",

@@ -63,12 +63,22 @@ def _analysis_app(config_name: str, job: str):
     return app
 
 
+@hydra.main(version_base=None, config_path="conf", config_name="reproduce")
+def reproduce_app(cfg: DictConfig) -> None:
+    from omegaconf import OmegaConf
+
+    from rlctl.reproduce import run_reproduce
+
+    run_reproduce(OmegaConf.to_object(cfg), Path(HydraConfig.get().runtime.output_dir))
+
+
 COMMANDS = {
     "eval": eval_app,
     "train": train_app,
     "analyze": _analysis_app("analyze", "run_analyze"),
     "discretize": _analysis_app("discretize", "run_discretize"),
     "export-c": _analysis_app("export_c", "run_export_c"),
+    "reproduce": reproduce_app,
 }
 USAGE = (
     f"usage: rlctl {{{','.join(COMMANDS)}}} [hydra overrides]  (rlctl eval --help)\n"
@@ -90,6 +100,8 @@ def main() -> None:
         print(USAGE, file=sys.stderr)
         raise SystemExit(2)
     command = sys.argv.pop(1)
+    if command == "reproduce" and "--quick" in sys.argv:  # the documented short form
+        sys.argv[sys.argv.index("--quick")] = "quick=true"
     sys.argv[0] = f"rlctl {command}"
     COMMANDS[command]()
 

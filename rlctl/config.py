@@ -107,6 +107,9 @@ def register_schemas() -> None:
     cs.store(name="analyze_schema", node=an.AnalyzeConfig)
     cs.store(name="discretize_schema", node=an.DiscretizeConfig)
     cs.store(name="export_c_schema", node=an.ExportCConfig)
+    from rlctl.reproduce import ReproduceConfig
+
+    cs.store(name="reproduce_schema", node=ReproduceConfig)
     for group, node in [
         ("variant", ts.VariantSpec),
         ("algo", ts.AlgoSpec),

@@ -61,7 +61,12 @@ def test_compare_groups_by_variant_and_matches_the_runs(sweep):
     out = run_compare([sweep], recording=True)
     rows = list(csv.DictReader((out / "compare.csv").read_text().splitlines()))
     rl = {r["group"]: r for r in rows if r["controller"] == "rl"}
-    assert set(rl) == {"variant=full_action", "variant=heading_safeguards"}
+    # the full-action experiment also lowers the entropy target: a key that differs too
+    labels = {
+        "full_action": "algo.target_entropy=-4.0, variant=full_action",
+        "heading_safeguards": "algo.target_entropy=None, variant=heading_safeguards",
+    }
+    assert set(rl) == set(labels.values())
     variant_of = {
         job.name: "full_action"
         if "full_action" in (job / ".hydra/overrides.yaml").read_text()
@@ -79,7 +84,7 @@ def test_compare_groups_by_variant_and_matches_the_runs(sweep):
             for j, v in variant_of.items()
             if v == variant
         ]
-        row = rl[f"variant={variant}"]
+        row = rl[labels[variant]]
         expected, ci = mean_ci(per_run)
         assert int(row["runs"]) == 2
         assert math.isclose(float(row["mean_approach_speed"]), expected, rel_tol=1e-9)

@@ -108,8 +108,8 @@ def test_same_seed_same_train_csv(tmp_path):
     _train(a, "collector.total_frames=512", "eval.final_episodes=2")
     _train(b, "collector.total_frames=512", "eval.final_episodes=2")
 
-    def numbers(run):  # wall_time is the only column allowed to differ
-        return [r.rsplit(",", 1)[0] for r in (run / "train.csv").read_text().splitlines()]
+    def numbers(run):  # wall_time and eval_time (clock readings) are allowed to differ
+        return [r.rsplit(",", 2)[0] for r in (run / "train.csv").read_text().splitlines()]
 
     assert numbers(a) == numbers(b)
 

@@ -25,8 +25,8 @@ from rlctl.sim.physics import integrate, normalize_command
 
 @dataclass
 class OptimalSpec:
-    candidates: int = 64
-    horizon: int = 40
+    candidates: int = 32
+    horizon: int = 30
     """Control steps looked ahead."""
     max_heading: float = 89.5
     """Largest |heading| relative to the swarm a plan may command (deg)."""

@@ -34,6 +34,7 @@ TAIL_FIELDS = [
     "eval_approach_speed",
     "eval_compliant",
     "wall_time",
+    "eval_time",
 ]
 
 
@@ -130,7 +131,7 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
     algo = make_algorithm(cfg, env, actor)
     frames = updates = 0
     best = -math.inf
-    wall0 = 0.0
+    wall0 = eval_time = 0.0
 
     resume_from = ckpt.latest_checkpoint(Path(cfg.resume)) if cfg.resume else None
     if cfg.resume and resume_from is None:
@@ -150,6 +151,7 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
             state["best"],
             state["wall"],
         )
+        eval_time = state.get("eval_time", 0.0)
         torch.set_rng_state(state["torch_rng"])
         env.base_env.rng.set_state(state["env_rng"])
     fields = [*HEAD_FIELDS, *algo.metric_keys, *TAIL_FIELDS]
@@ -189,7 +191,9 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
                 row["episode_reward"] = _fmt(sum(finished) / len(finished))
             if frames >= next_eval or frames >= cfg.collector.total_frames:
                 next_eval += cfg.eval.interval_frames
+                t_eval = time.perf_counter()
                 result = evaluate_actor(cfg, actor, cfg.eval.scenarios, cfg.eval.episodes)
+                eval_time += time.perf_counter() - t_eval
                 head = cfg.eval.scenarios[0]
                 row.update(
                     eval_scenario=head,
@@ -209,6 +213,7 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
                         info={"frames": frames, "eval": result},
                     )
             row["wall_time"] = _fmt(time.perf_counter() - start)
+            row["eval_time"] = _fmt(eval_time)  # of wall_time, spent in periodic evals
             log.append(row)
             collector.update_policy_weights_()
             bar.update(n)
@@ -226,6 +231,7 @@ def train(cfg: TrainConfig, run_dir: Path) -> dict:
                         "updates": updates,
                         "best": best,
                         "wall": time.perf_counter() - start,
+                        "eval_time": eval_time,
                         "torch_rng": torch.get_rng_state(),
                         "env_rng": env.base_env.rng.get_state(),
                     },

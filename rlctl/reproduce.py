@@ -1,0 +1,267 @@
+"""``rlctl reproduce``: every table of the paper, with our parameters and the shipped policy.
+
+One batched evaluation of every controller the tables need on the four test scenarios,
+one 2000-episode spawn-ahead run for the worst-case table, then ``paper.md``: our numbers
+beside the paper's, the ratios to PROPORTIONAL (comparable across parameter sets), each
+controller as a fraction of the ``optimal`` reference, and whether our ordering agrees.
+``quick=true`` (or ``--quick``) runs a few episodes per table, for CI.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from rlctl.analysis.grid import GridSpec
+from rlctl.config import EvalConfig
+
+PAPER = {
+    "catch_up": {"rl": 54, "pursuit": 57, "proportional": 56},
+    "spawn_ahead": {
+        "rl": 117,
+        "pursuit": None,
+        "proportional": 68,
+        "grid": 120,
+        "grid+safeguards": 107,
+        "random+safeguards": 61,
+    },
+    "full_trajectory": {"proportional": 77, "supervised": 85},
+    "worst_case": {
+        "grid": 186,
+        "random+safeguards": 526,
+        "grid+safeguards": 189,
+        "proportional": 868,
+    },
+}
+NAMES = {
+    "rl": "CONT. RL",
+    "grid": "DISCRETE RL",
+    "grid+safeguards": "DISCRETE RL + safeguards",
+    "random+safeguards": "RANDOM + safeguards",
+    "supervised": "SUPERVISED RL",
+    "proportional": "PROPORTIONAL",
+    "pursuit": "PURSUIT",
+    "optimal": "optimal (reference)",
+}
+TABLES = [
+    ("Catch-up", "catch_up", ["rl", "pursuit", "proportional", "optimal"]),
+    ("Spawn ahead", "spawn_ahead", ["rl", "pursuit", "proportional", "optimal"]),
+    ("CONT. RL vs DISCRETE RL (spawn ahead)", "spawn_ahead", ["rl", "grid"]),
+    (
+        "Safeguards (spawn ahead)",
+        "spawn_ahead",
+        ["rl", "proportional", "grid", "grid+safeguards", "random+safeguards", "optimal"],
+    ),
+    (
+        "Generalization (full trajectory)",
+        "full_trajectory",
+        ["proportional", "supervised", "optimal"],
+    ),
+]
+CONT_CONTROLLERS = ["rl", "grid", "proportional", "pursuit", "random+safeguards", "optimal"]
+"""From ``policy`` (full action) and its grid."""
+SAFE_CONTROLLERS = ["grid", "supervised"]
+"""From ``safeguarded_policy``'s grid: its ``grid`` is the paper's DISCRETE RL + safeguards."""
+WORST = ["grid", "random+safeguards", "grid+safeguards", "proportional"]
+
+
+@dataclass
+class ReproduceConfig(EvalConfig):
+    policy: str | None = "experiments/policies/sac_full_action.pt"
+    """CONT. RL (the paper's network outputs heading and speed); discretized on the fly."""
+    safeguarded_policy: str = "experiments/policies/sac_heading_safeguards.pt"
+    """The policy trained with the safeguards (heading only): its grid is DISCRETE RL +
+    safeguards, and SUPERVISED RL allocates it (paper III.B.c, III.C)."""
+    discretization: GridSpec = field(default_factory=GridSpec)
+    worst_case_episodes: int = 2000
+    quick: bool = False
+    out: str | None = None
+    """Where paper.md and the box plots go (default: experiments/results, quick: run dir)."""
+
+
+def _speed(s: dict) -> str:
+    if s is None:
+        return "—"
+    value = f"{s['mean_approach_speed']:.1f}"
+    return value if s["compliant"] else f"× ({value})"
+
+
+def _paper(v) -> str:
+    return "×" if v is None else str(v)
+
+
+def speed_table(title, scenario, controllers, summary, n) -> list[str]:
+    ours = summary[scenario]
+    paper = PAPER.get(scenario, {})
+    prop, opt = ours["proportional"]["mean_approach_speed"], ours.get("optimal")
+    lines = [
+        f"### {title} ({n} episodes)",
+        "",
+        "| | " + " | ".join(NAMES[c] for c in controllers) + " |",
+        "|---" * (len(controllers) + 1) + "|",
+        "| ours (m/s) | " + " | ".join(_speed(ours[c]) for c in controllers) + " |",
+        "| paper (m/s) | " + " | ".join(_paper(paper.get(c, "—")) for c in controllers) + " |",
+        "| ours / PROPORTIONAL | "
+        + " | ".join(f"{ours[c]['mean_approach_speed'] / prop:.2f}" for c in controllers)
+        + " |",
+        "| paper / PROPORTIONAL | "
+        + " | ".join(
+            f"{paper[c] / paper['proportional']:.2f}"
+            if isinstance(paper.get(c), int) and "proportional" in paper
+            else "—"
+            for c in controllers
+        )
+        + " |",
+    ]
+    if opt is not None:
+        lines.append(
+            "| ours / optimal | "
+            + " | ".join(
+                f"{ours[c]['mean_approach_speed'] / opt['mean_approach_speed']:.2f}"
+                for c in controllers
+            )
+            + " |"
+        )
+    agree = []
+    for c in controllers:
+        p = paper.get(c)
+        if c == "proportional" or not isinstance(p, int) or "proportional" not in paper:
+            continue
+        ours_wins = ours[c]["mean_approach_speed"] > prop
+        paper_wins = p > paper["proportional"]
+        if ours_wins != paper_wins:
+            agree.append(
+                f"{NAMES[c]} is {'faster' if ours_wins else 'slower'} than "
+                f"PROPORTIONAL here, {'faster' if paper_wins else 'slower'} in the paper"
+            )
+    lines += [
+        "",
+        "Disagreement with the paper: " + "; ".join(agree) + "."
+        if agree
+        else "Same ordering against PROPORTIONAL as the paper.",
+        "",
+    ]
+    return lines
+
+
+def close_up_table(summary, rows, n) -> list[str]:
+    lines = [
+        f"### Close-up precision ({n} episodes, ends at 5 m)",
+        "",
+        "| | CONT. RL | PURSUIT | PROPORTIONAL |",
+        "|---|---|---|---|",
+    ]
+    by = {
+        c: [
+            float(r["final_distance"])
+            for r in rows
+            if r["scenario"] == "close_up" and r["controller"] == c
+        ]
+        for c in ("rl", "pursuit", "proportional")
+    }
+    s = summary["close_up"]
+    lines.append(
+        "| joined within 5 m | "
+        + " | ".join(f"{100 * s[c]['success_rate']:.1f} %" for c in by)
+        + " |"
+    )
+    lines.append(
+        "| worst final distance (m) | " + " | ".join(f"{max(v):.1f}" for v in by.values()) + " |"
+    )
+    lines += ["| paper | oscillates within ~50 m | 5 m | 2 m |", ""]
+    return lines
+
+
+def worst_table(summary, n) -> list[str]:
+    s = summary["spawn_ahead"]
+    worst = [s[c]["worst_time_to_join"] for c in WORST]
+    return [
+        f"### Worst-case time to join, spawn ahead ({n} episodes)",
+        "",
+        "| | " + " | ".join(NAMES[c] for c in WORST) + " |",
+        "|---" * 5 + "|",
+        "| ours (s) | " + " | ".join("—" if w is None else f"{w:.0f}" for w in worst) + " |",
+        "| paper (s) | " + " | ".join(str(PAPER["worst_case"][c]) for c in WORST) + " |",
+        "| ours / PROPORTIONAL | "
+        + " | ".join(
+            "—" if w is None or worst[-1] is None else f"{w / worst[-1]:.2f}" for w in worst
+        )
+        + " |",
+        "| paper / PROPORTIONAL | "
+        + " | ".join(f"{PAPER['worst_case'][c] / 868:.2f}" for c in WORST)
+        + " |",
+        "",
+    ]
+
+
+def run_reproduce(cfg: ReproduceConfig, run_dir: Path) -> Path:
+    import time
+
+    from rlctl.analysis.discrete import discretize, save_grid
+    from rlctl.config import validate_eval
+    from rlctl.evaluate.job import learned_policies, reference_policies
+    from rlctl.evaluate.report import summarize
+    from rlctl.evaluate.runner import evaluate
+    from rlctl.io import atomic_write_text
+    from rlctl.record.plots import approach_speed_boxplot
+
+    start = time.perf_counter()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if cfg.quick:
+        cfg = replace(
+            cfg,
+            episodes=min(cfg.episodes, 8),
+            worst_case_episodes=16,
+            optimal=replace(cfg.optimal, candidates=8, horizon=10),
+        )
+    grids = {}
+    for key, policy in (("cont", cfg.policy), ("safe", cfg.safeguarded_policy)):
+        grids[key] = run_dir / f"grid_{key}.pt"
+        save_grid(grids[key], discretize(Path(policy), cfg.discretization))
+    base = EvalConfig(**{f: getattr(cfg, f) for f in EvalConfig.__dataclass_fields__})
+    base = replace(
+        base,
+        record=replace(cfg.record, episodes=0),
+        scenarios=["catch_up", "close_up", "spawn_ahead", "full_trajectory"],
+    )
+
+    def run(controllers, grid, policy=None, **changes):
+        ecfg = replace(base, controllers=controllers, grid=str(grid), policy=policy, **changes)
+        validate_eval(ecfg)
+        out, _ = evaluate(ecfg, {**learned_policies(ecfg), **reference_policies(ecfg)})
+        return out
+
+    def as_safeguarded(out):  # the safeguarded policy's own grid is DISCRETE RL + safeguards
+        return [
+            {**r, "controller": "grid+safeguards"} if r["controller"] == "grid" else r for r in out
+        ]
+
+    rows = run(CONT_CONTROLLERS, grids["cont"], cfg.policy)
+    rows += as_safeguarded(run(SAFE_CONTROLLERS, grids["safe"]))
+    worst = {"scenarios": ["spawn_ahead"], "episodes": cfg.worst_case_episodes}
+    worst_rows = run(["grid", "random+safeguards", "proportional"], grids["cont"], **worst)
+    worst_rows += as_safeguarded(run(["grid"], grids["safe"], **worst))
+    summary = summarize(rows)
+    lines = [
+        "# The paper's tables, reproduced with our parameters",
+        "",
+        f"`rlctl reproduce{' quick=true' if cfg.quick else ''}` (seed {cfg.seed}; CONT. RL "
+        f"= `{cfg.policy}`, DISCRETE RL = its grid {cfg.discretization.shape}, SUPERVISED "
+        f"RL = map `{cfg.supervisor.name}` over that grid with both safeguards). Absolute "
+        "speeds depend on physical parameters the paper does not publish: compare the "
+        "ratios. × = the direction constraint broke in at least one episode.",
+        "",
+    ]
+    for title, scenario, controllers in TABLES:
+        lines += speed_table(title, scenario, controllers, summary, cfg.episodes)
+        if scenario == "catch_up":
+            lines += close_up_table(summary, rows, cfg.episodes)
+    lines += worst_table(summarize(worst_rows), cfg.worst_case_episodes)
+    lines.append(f"Wall clock: {time.perf_counter() - start:.0f} s.")
+    default = Path("experiments/results")
+    out = Path(cfg.out) if cfg.out else (default if default.is_dir() and not cfg.quick else run_dir)
+    atomic_write_text(out / "paper.md", "\n".join(lines) + "\n")
+    approach_speed_boxplot(out / "paper_boxplots.png", rows)
+    print("\n".join(lines))
+    print(f"written: {out / 'paper.md'}")
+    return out / "paper.md"
