@@ -246,8 +246,10 @@ def run_reproduce(cfg: ReproduceConfig, run_dir: Path) -> Path:
         "# The paper's tables, reproduced with our parameters",
         "",
         f"`rlctl reproduce{' quick=true' if cfg.quick else ''}` (seed {cfg.seed}; CONT. RL "
-        f"= `{cfg.policy}`, DISCRETE RL = its grid {cfg.discretization.shape}, SUPERVISED "
-        f"RL = map `{cfg.supervisor.name}` over that grid with both safeguards). Absolute "
+        f"= `{cfg.policy}`, DISCRETE RL = its grid {cfg.discretization.shape}; DISCRETE RL "
+        f"+ safeguards = the grid of `{cfg.safeguarded_policy}` (trained with the "
+        f"safeguards, heading only); SUPERVISED RL = map `{cfg.supervisor.name}` over that "
+        "grid with both safeguards). Absolute "
         "speeds depend on physical parameters the paper does not publish: compare the "
         "ratios. × = the direction constraint broke in at least one episode.",
         "",
