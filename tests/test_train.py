@@ -156,6 +156,19 @@ def test_ppo_trains_resumes_and_evaluates(tmp_path):
     assert cfg.algo.name == "ppo" and payload["format"] == "rlctl-policy-1"
 
 
+def test_ppo_trains_the_heading_only_variant_too(tmp_path):
+    run_dir = tmp_path / "ppo_hs"
+    _train(
+        run_dir,
+        "experiment=ppo_full_action",
+        "variant=heading_safeguards",
+        "collector.total_frames=512",
+    )
+    _, cfg = load_rl_controller(run_dir, FlightLimits())
+    assert cfg.variant.heading_only and cfg.algo.name == "ppo"
+    assert "rl" in (run_dir / "eval" / "summary.md").read_text()
+
+
 @pytest.mark.parametrize(
     ("override", "message"),
     [
