@@ -58,6 +58,22 @@ TABLES = [
         ["proportional", "supervised", "optimal"],
     ),
 ]
+WHY = {
+    ("rl", "catch_up"): "our PROPORTIONAL saturates at v_max only until gamma * d < v_max - V_s "
+    "(6 km) and then closes exponentially with time constant 1/gamma = 100 s, which costs it "
+    "about a fifth of the reference (see `ours / optimal`); the paper's PROPORTIONAL, with "
+    "unpublished parameters, lost less there.",
+    ("random+safeguards", "spawn_ahead"): "our safeguards are stronger than the paper's: the "
+    "speed rule holds v_min while the drone is ahead, and the convergence rule (ours) hands "
+    "any command that closes slower than half of PROPORTIONAL's rate back to PROPORTIONAL, "
+    "so random headings become a weave at minimum speed, which is fast when ahead.",
+    ("grid+safeguards", "spawn_ahead"): "the paper put the safeguards on a network trained "
+    "without them; ours is the heading-only policy trained with them (paper III.B.c), and it "
+    "leans on them: 59 % of its grid cells' raw headings point against the swarm and the "
+    "direction safeguard overrides every one (experiments/results/explainability.md).",
+}
+"""Known reasons for our orderings that differ from the paper's, by (controller, scenario)."""
+
 CONT_CONTROLLERS = ["rl", "grid", "proportional", "pursuit", "random+safeguards", "optimal"]
 """From ``policy`` (full action) and its grid."""
 SAFE_CONTROLLERS = ["grid", "supervised"]
@@ -122,25 +138,25 @@ def speed_table(title, scenario, controllers, summary, n) -> list[str]:
             )
             + " |"
         )
-    agree = []
-    for c in controllers:
-        p = paper.get(c)
-        if c == "proportional" or not isinstance(p, int) or "proportional" not in paper:
+    notes = []
+    for c, ref in [(c, "proportional") for c in controllers] + [("grid+safeguards", "rl")]:
+        if c == ref or c not in controllers or ref not in controllers:
             continue
-        ours_wins = ours[c]["mean_approach_speed"] > prop
-        paper_wins = p > paper["proportional"]
-        if ours_wins != paper_wins:
-            agree.append(
-                f"{NAMES[c]} is {'faster' if ours_wins else 'slower'} than "
-                f"PROPORTIONAL here, {'faster' if paper_wins else 'slower'} in the paper"
+        p, p_ref = paper.get(c), paper.get(ref)
+        if not (isinstance(p, int) and isinstance(p_ref, int)):
+            continue
+        ours_wins = ours[c]["mean_approach_speed"] > ours[ref]["mean_approach_speed"]
+        if ours_wins != (p > p_ref):
+            notes.append(
+                f"{NAMES[c]} is {'faster' if ours_wins else 'slower'} than {NAMES[ref]} here, "
+                f"{'slower' if ours_wins else 'faster'} in the paper. Why: "
+                + WHY.get((c, scenario), "not analysed yet.")
             )
-    lines += [
-        "",
-        "Disagreement with the paper: " + "; ".join(agree) + "."
-        if agree
-        else "Same ordering against PROPORTIONAL as the paper.",
-        "",
-    ]
+    lines += (
+        [""]
+        + ([f"Disagreement with the paper: {n}" for n in notes] or ["Same ordering as the paper."])
+        + [""]
+    )
     return lines
 
 
