@@ -146,6 +146,7 @@ class DiscretePolicy:
 def discretize(policy_path: Path, spec: GridSpec) -> dict:
     """Evaluate the trained network on every cell: the grid file's payload."""
     from rlctl.controllers.rl import load_rl_controller
+    from rlctl.train.checkpoint import policy_path as resolve_policy
 
     spec.validate()
     controller, train_cfg = load_rl_controller(policy_path, None, safeguards=False)
@@ -159,19 +160,10 @@ def discretize(policy_path: Path, spec: GridSpec) -> dict:
             "heading_only": bool(train_cfg.variant.heading_only),
             "safeguards": bool(train_cfg.variant.safeguards),
         },
-        "source_sha256": file_sha256(_policy_file(policy_path)),
+        "source_sha256": file_sha256(resolve_policy(policy_path)),
         "source": str(policy_path),
         "config": OmegaConf.to_yaml(OmegaConf.structured(train_cfg)),
     }
-
-
-def _policy_file(path: Path) -> Path:
-    path = Path(path)
-    if path.is_dir():
-        for name in ("best_policy.pt", "policy.pt"):
-            if (path / name).exists():
-                return path / name
-    return path
 
 
 def save_grid(path: Path, payload: dict) -> None:

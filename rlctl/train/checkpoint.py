@@ -82,14 +82,17 @@ def save_policy(path: Path, *, actor_state: dict, config_yaml: str, info: dict) 
         )
 
 
+def policy_path(path: Path) -> Path:
+    """The policy file ``path`` names: the file itself, or a run directory's best/last policy."""
+    path = Path(path)
+    if not path.is_dir():
+        return path
+    for name in ("best_policy.pt", "policy.pt"):
+        if (path / name).exists():
+            return path / name
+    raise CheckpointError(f"{path}: a run directory without best_policy.pt or policy.pt")
+
+
 def load_policy_file(path: Path) -> dict:
     """Load ``policy.pt``; ``path`` may be the file or a run directory holding it."""
-    path = Path(path)
-    if path.is_dir():
-        for name in ("best_policy.pt", "policy.pt"):
-            if (path / name).exists():
-                path = path / name
-                break
-        else:
-            raise CheckpointError(f"{path}: a run directory without best_policy.pt or policy.pt")
-    return _load(path, POLICY_FORMAT)
+    return _load(policy_path(path), POLICY_FORMAT)
