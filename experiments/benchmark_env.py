@@ -49,6 +49,7 @@ def timed(step, seconds: float, repeats: int = 5) -> tuple[int, float]:
 
 def bench_torchrl(n: int, compile: bool, seconds: float) -> tuple[int, float, float]:
     """(steps, elapsed, warm-up s) for ``n`` batched envs."""
+    torch._dynamo.reset()  # compile for this N alone, as a run with one env size does
     scenario = dataclasses.replace(load_scenario("train"), max_steps=None)
     env = make_env(EnvSpec(compile=compile, max_steps=10**9), scenario, num_envs=n)
     action = torch.tensor(ACTION).expand(n, 2).clone()
@@ -59,7 +60,7 @@ def bench_torchrl(n: int, compile: bool, seconds: float) -> tuple[int, float, fl
         state["td"] = env.step(state["td"])["next"]
 
     start = time.perf_counter()
-    for _ in range(3):  # the first call compiles (N=1 is specialised, N>1 is dynamic)
+    for _ in range(3):  # the first call compiles, for this N
         step()
     warmup = time.perf_counter() - start
     return (*timed(step, seconds), warmup)

@@ -39,7 +39,7 @@ class EnvSpec:
     dt: float = 1.0
     substeps: int = 5
     compile: bool = False
-    """torch.compile the physics step (see experiments/results/benchmark_env.md)."""
+    """torch.compile the physics step and the observation (experiments/results/benchmark_env.md)."""
     max_steps: int = 2000
     distance_scale: float = 5000.0
     """Scale of the distance squashing d / (d + scale) in the observation (m)."""

@@ -101,13 +101,13 @@ def test_flying_against_the_swarm_sets_violation(cfg):
 
 
 def test_swarm_arc_is_exact():
-    pos, heading = torch.zeros(1, 2), torch.zeros(1)
+    x, y, heading = torch.zeros(1), torch.zeros(1), torch.zeros(1)
     rate = torch.tensor([140.0 / 3000.0])
     period = 2 * math.pi / rate.item()
     steps = 1000
     for _ in range(steps):
-        pos, heading = advance_swarm(pos, heading, rate, 140.0, period / steps)
-    assert pos.norm() < 1e-2 * 3000  # a full circle comes back
+        x, y, heading = advance_swarm(x, y, heading, rate, 140.0, period / steps)
+    assert torch.hypot(x, y) < 1e-2 * 3000  # a full circle comes back
     assert torch.allclose(heading, torch.tensor([2 * math.pi]), atol=1e-4)
 
 

@@ -45,7 +45,7 @@ def make_env(
     if heading_only:
         transforms.append(HeadingOnlyAction())
     transforms += [
-        FormationObservation(env.distance_scale),
+        FormationObservation(env.distance_scale, compile=env.compile),
         FormationReward(
             reward.distance_weight,
             reward.violation_penalty,

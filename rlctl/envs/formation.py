@@ -20,11 +20,10 @@ from rlctl.sim.physics import (
     advance_swarm,
     command_bounds,
     integrate,
-    rotate,
     wrap_angle,
 )
 from rlctl.sim.scenario import ScenarioSpec, sample_initial_state
-from rlctl.sim.swarm import SwarmPlan, concat_plans, sample_plan
+from rlctl.sim.swarm import concat_plans, sample_plan, turn_rate
 
 _VECTORS = ("rel_pos", "set_velocity", "drone_pos", "swarm_pos", "set_pos")
 _SCALARS = ("rel_heading", "speed", "distance", "drone_heading", "swarm_heading", "time")
@@ -59,7 +58,7 @@ class DroneFormationEnv(EnvBase):
         self._make_specs()
         self._state: dict[str, torch.Tensor] = {}
         self._plan = None
-        self._advance = torch.compile(advance, dynamic=True) if compile_step else advance
+        self._advance = torch.compile(advance) if compile_step else advance
         self.set_seed(seed)
 
     # --- specs ----------------------------------------------------------------------
@@ -95,25 +94,28 @@ class DroneFormationEnv(EnvBase):
             mask = tensordict.get("_reset").reshape(n)
         init = sample_initial_state(self.scenario, self.limits, n, self.rng)
         plan = sample_plan(self.scenario.swarm, n, self.limits.swarm_speed, self.rng)
+        zeros = torch.zeros(n)
+        # Structure of arrays: every entry is a contiguous [N] tensor, so the compiled step
+        # runs one vectorized loop over the drones.
         fresh = {
-            "drone_pos": init.drone_pos,
-            "drone_heading": init.drone_heading,
+            "x": init.drone_pos[:, 0].contiguous(),
+            "y": init.drone_pos[:, 1].contiguous(),
+            "heading": init.drone_heading,
             "speed": init.drone_speed,
-            "offset": init.offset,
-            "swarm_pos": torch.zeros(n, 2),
+            "off_x": init.offset[:, 0].contiguous(),
+            "off_y": init.offset[:, 1].contiguous(),
+            "swarm_x": zeros,
+            "swarm_y": zeros,
             "swarm_heading": init.swarm_heading,
-            "time": torch.zeros(n),
-            "step_count": torch.zeros(n, 1, dtype=torch.int64),
+            "time": zeros,
+            "step_count": torch.zeros(n, dtype=torch.int64),
         }
         if mask is None or not self._state:
             self._state, self._plan = fresh, plan
         else:
-            for key, value in fresh.items():
-                m = mask.reshape(n, *([1] * (value.dim() - 1)))
-                self._state[key] = torch.where(m, value, self._state[key])
+            self._state = {k: torch.where(mask, v, self._state[k]) for k, v in fresh.items()}
             self._plan = concat_plans(self._plan, plan, mask)
-        zeros = torch.zeros(n, dtype=torch.bool)
-        out = self._observe(zeros, torch.zeros(n), torch.zeros(n))
+        out = self._observe(torch.zeros(n, dtype=torch.bool), zeros, zeros)
         out.update(
             {k: torch.zeros(n, 1, dtype=torch.bool) for k in ("done", "terminated", "truncated")}
         )
@@ -130,78 +132,92 @@ class DroneFormationEnv(EnvBase):
             self.limits,
             (sc.end_distance, tolerance, sc.max_distance, self.max_steps),
         )
-        return TensorDict(out, batch_size=self.batch_size)
+        # fresh kernel outputs of the right shapes: skip the per-entry validation
+        return TensorDict._new_unsafe(out, batch_size=self.batch_size)
 
     def _observe(self, violation, accel, turn_rate) -> TensorDict:
-        rate = SwarmPlan(self._plan.seg_end, self._plan.seg_rate).turn_rate(self._state["time"])
-        out = observe(self._state, rate, self.limits)
+        out = observe(self._state, self._plan.turn_rate(self._state["time"]), self.limits)
         out.update(violation=violation.unsqueeze(-1), accel=accel, turn_rate=turn_rate)
         return TensorDict(out, batch_size=self.batch_size)
 
 
+def _pair(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``[N, 2]`` view of a ``[2, N]`` buffer: compiled kernels store (and later read) whole
+    contiguous rows, where an interleaved [N, 2] layout would keep them from vectorizing."""
+    return torch.stack((a, b)).T
+
+
 def observe(s: dict, rate: torch.Tensor, lim: FlightLimits) -> dict:
     """Relative geometry in the swarm frame, plus the world-frame positions for recording."""
-    set_pos = s["swarm_pos"] + rotate(s["offset"], s["swarm_heading"])
-    rel_pos = rotate(s["drone_pos"] - set_pos, -s["swarm_heading"])
-    off = s["offset"]
-    # Set-point velocity in the swarm frame: V_s e_x + omega x offset.
-    set_velocity = torch.stack((lim.swarm_speed - rate * off[:, 1], rate * off[:, 0]), -1)
+    c, sn = torch.cos(s["swarm_heading"]), torch.sin(s["swarm_heading"])
+    ox, oy = s["off_x"], s["off_y"]
+    dx, dy = s["x"] - s["swarm_x"], s["y"] - s["swarm_y"]
+    # drone - set position, rotated into the swarm frame: R(-h)(drone - swarm) - offset.
+    rx, ry = c * dx + sn * dy - ox, c * dy - sn * dx - oy
     return {
-        "rel_pos": rel_pos,
-        "rel_heading": wrap_angle(s["drone_heading"] - s["swarm_heading"]),
+        "rel_pos": _pair(rx, ry),
+        "rel_heading": wrap_angle(s["heading"] - s["swarm_heading"]),
         "speed": s["speed"],
-        "distance": rel_pos.norm(dim=-1),
-        "set_velocity": set_velocity,
-        "drone_pos": s["drone_pos"],
-        "drone_heading": s["drone_heading"],
-        "swarm_pos": s["swarm_pos"],
+        "distance": torch.hypot(rx, ry),
+        # Set-point velocity in the swarm frame: V_s e_x + omega x offset.
+        "set_velocity": _pair(lim.swarm_speed - rate * oy, rate * ox),
+        "drone_pos": _pair(s["x"], s["y"]),
+        "drone_heading": s["heading"],
+        "swarm_pos": _pair(s["swarm_x"], s["swarm_y"]),
         "swarm_heading": s["swarm_heading"],
-        "set_pos": set_pos,
+        "set_pos": _pair(s["swarm_x"] + c * ox - sn * oy, s["swarm_y"] + sn * ox + c * oy),
         "time": s["time"],
-        "step_count": s["step_count"],
+        "step_count": s["step_count"].unsqueeze(-1),
     }
 
 
 def advance(s: dict, seg_end, seg_rate, action, lim: FlightLimits, ends: tuple):
     """One control step of every episode: a pure function of tensors, so it compiles whole.
 
-    ``ends`` = (end_distance, speed_tolerance or inf, max_distance, max_steps).
+    ``action`` is ``[N, 2]`` (heading relative to the swarm, speed); ``ends`` =
+    (end_distance, speed_tolerance or inf, max_distance, max_steps).
     """
     end_distance, tolerance, max_distance, max_steps = ends
-    rate = SwarmPlan(seg_end, seg_rate).turn_rate(s["time"])
+    # Copy the command into contiguous rows first: a strided read of the [N, 2] action
+    # would keep inductor from vectorizing the sub-step loop over the drones.
+    command = torch.stack((action[:, 0], action[:, 1]))
+    rate = turn_rate(seg_end, seg_rate, s["time"])
     x, y, heading, speed, violation = integrate(
-        s["drone_pos"][:, 0],
-        s["drone_pos"][:, 1],
-        s["drone_heading"],
+        s["x"],
+        s["y"],
+        s["heading"],
         s["speed"],
         s["swarm_heading"],
         rate,
-        action[..., 0],
-        action[..., 1],
+        command[0],
+        command[1],
         lim,
     )
-    sw_pos, sw_heading = advance_swarm(
-        s["swarm_pos"], s["swarm_heading"], rate, lim.swarm_speed, lim.dt
+    swarm_x, swarm_y, swarm_heading = advance_swarm(
+        s["swarm_x"], s["swarm_y"], s["swarm_heading"], rate, lim.swarm_speed, lim.dt
     )
     new = {
-        "drone_pos": torch.stack((x, y), dim=-1),
-        "drone_heading": wrap_angle(heading),
+        "x": x,
+        "y": y,
+        "heading": wrap_angle(heading),
         "speed": speed,
-        "offset": s["offset"],
-        "swarm_pos": sw_pos,
-        "swarm_heading": wrap_angle(sw_heading),
+        "off_x": s["off_x"],
+        "off_y": s["off_y"],
+        "swarm_x": swarm_x,
+        "swarm_y": swarm_y,
+        "swarm_heading": wrap_angle(swarm_heading),
         "time": s["time"] + lim.dt,
         "step_count": s["step_count"] + 1,
     }
-    out = observe(new, SwarmPlan(seg_end, seg_rate).turn_rate(new["time"]), lim)
+    out = observe(new, turn_rate(seg_end, seg_rate, new["time"]), lim)
     out["accel"] = (speed - s["speed"]) / lim.dt
-    out["turn_rate"] = (heading - s["drone_heading"]) / lim.dt
+    out["turn_rate"] = (heading - s["heading"]) / lim.dt
     out["violation"] = violation.unsqueeze(-1)
     psi = out["rel_heading"]
     speed_error = torch.hypot(speed * torch.cos(psi) - lim.swarm_speed, speed * torch.sin(psi))
     distance = out["distance"]
     terminated = (distance < end_distance) & (speed_error < tolerance * lim.swarm_speed)
-    truncated = (new["step_count"].squeeze(-1) >= max_steps) | (distance > max_distance)
+    truncated = (new["step_count"] >= max_steps) | (distance > max_distance)
     truncated = truncated & ~terminated
     out["terminated"] = terminated.unsqueeze(-1)
     out["truncated"] = truncated.unsqueeze(-1)

@@ -18,7 +18,7 @@ from torchrl.envs.transforms import Transform
 
 from rlctl.controllers.baselines import ControlSpec
 from rlctl.controllers.safeguards import SAFEGUARD_FLAGS, SafeguardSpec, apply_safeguards
-from rlctl.sim.physics import FlightLimits, rotate
+from rlctl.sim.physics import FlightLimits
 
 
 def squash_distance(distance: torch.Tensor, scale: float) -> torch.Tensor:
@@ -36,20 +36,27 @@ def formation_observation(
     ``rel_pos`` is drone minus set position in the swarm frame, ``rel_heading`` the drone
     heading minus the swarm heading.
     """
-    to_set = rotate(-rel_pos, -rel_heading)
-    distance = rel_pos.norm(dim=-1, keepdim=True)
-    unit = to_set / distance.clamp_min(1.0)
-    swarm = torch.stack((torch.cos(rel_heading), -torch.sin(rel_heading)), dim=-1)
-    return torch.cat((unit, squash_distance(distance, distance_scale), swarm), dim=-1)
+    c, s = torch.cos(rel_heading), torch.sin(rel_heading)
+    px, py = rel_pos[..., 0], rel_pos[..., 1]
+    distance = torch.hypot(px, py)
+    inv = -1.0 / distance.clamp_min(1.0)  # the vector to the set point is -rel_pos
+    # rotate(-rel_pos, -rel_heading) / distance, written out
+    ahead, left = (c * px + s * py) * inv, (c * py - s * px) * inv
+    return torch.stack((ahead, left, squash_distance(distance, distance_scale), c, -s), dim=-1)
 
 
 class FormationObservation(Transform):
-    def __init__(self, distance_scale: float = 5000.0, out_key: str = "observation"):
+    """The paper's observation; ``compile`` fuses its dozen element-wise ops into one kernel."""
+
+    def __init__(
+        self, distance_scale: float = 5000.0, out_key: str = "observation", compile: bool = False
+    ):
         super().__init__(in_keys=["rel_pos", "rel_heading"], out_keys=[out_key])
         self.distance_scale = distance_scale
+        self._observe = torch.compile(formation_observation) if compile else formation_observation
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        obs = formation_observation(
+        obs = self._observe(
             next_tensordict.get("rel_pos"), next_tensordict.get("rel_heading"), self.distance_scale
         )
         return next_tensordict.set(self.out_keys[0], obs)
@@ -91,12 +98,12 @@ class FormationReward(Transform):
 
     def _step(self, tensordict, next_tensordict):
         d = next_tensordict.get("distance").unsqueeze(-1)
-        violated = next_tensordict.get("violation").to(d.dtype)
-        reward = -self.distance_weight * squash_distance(d, self.distance_scale)
+        reward = squash_distance(d, self.distance_scale).mul_(-self.distance_weight)
         if self.closing_weight:
             closed = tensordict.get("distance").unsqueeze(-1) - d
-            reward = reward + self.closing_weight * closed / self.closing_scale
-        return next_tensordict.set("reward", reward - self.violation_penalty * violated)
+            reward.add_(closed, alpha=self.closing_weight / self.closing_scale)
+        reward.add_(next_tensordict.get("violation"), alpha=-self.violation_penalty)
+        return next_tensordict.set("reward", reward)
 
     def _call(self, next_tensordict):
         return next_tensordict

@@ -35,8 +35,12 @@ class FlightLimits:
 
 
 def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
-    """Wrap angles to [-pi, pi)."""
-    return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
+    """Wrap angles to [-pi, pi).
+
+    Written with ``floor`` rather than ``torch.remainder``: the same map, but inductor
+    vectorizes it at a third of the cost, and the simulator wraps at every sub-step.
+    """
+    return angle - (2 * math.pi) * torch.floor((angle + math.pi) / (2 * math.pi))
 
 
 def rotate(vec: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
@@ -123,19 +127,24 @@ def integrate(
         x = x + ds * torch.cos(mid)
         y = y + ds * torch.sin(mid)
         heading, speed = new_heading, new_speed
-        violation |= torch.cos(heading - sw) < 0
+        violation |= wrap_angle(heading - sw).abs() > math.pi / 2
     return x, y, heading, speed, violation
 
 
 def advance_swarm(
-    pos: torch.Tensor, heading: torch.Tensor, rate: torch.Tensor, speed: float, dt: float
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Exact motion along an arc of constant turn ``rate`` for ``dt`` seconds."""
-    new_heading = heading + rate * dt
+    x: torch.Tensor,
+    y: torch.Tensor,
+    heading: torch.Tensor,
+    rate: torch.Tensor,
+    speed: float,
+    dt: float,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Exact motion along an arc of constant turn ``rate`` for ``dt`` seconds: (x, y, heading)."""
     # chord = speed * dt * sinc(rate dt / 2) along the mean heading: exact and safe at rate=0.
     half = 0.5 * rate * dt
     chord = speed * dt * torch.sinc(half / math.pi)
-    return pos + chord.unsqueeze(-1) * heading_vector(heading + half), new_heading
+    mean = heading + half
+    return x + chord * torch.cos(mean), y + chord * torch.sin(mean), heading + rate * dt
 
 
 # --- Analytic bounds on the sustained closing speed (see shared notes) -------------------

@@ -2,8 +2,9 @@
 
 A trajectory is a list of segments with an end time and a turn rate each. Straights carry
 a slight curve (a very large radius), turns a random radius, angle and direction. The last
-segment never ends. Everything is a tensor ``[N, K]`` so thousands of swarms advance in one
-tensor op.
+segment never ends. Everything is a tensor ``[K, N]`` (segment-major, so each segment's
+row is contiguous over episodes and the compiled step vectorizes over N) and thousands of
+swarms advance in one tensor op.
 """
 
 from __future__ import annotations
@@ -34,16 +35,24 @@ class SwarmSpec:
 
 @dataclass
 class SwarmPlan:
-    """Sampled trajectories: segment end times ``[N, K]`` and turn rates ``[N, K]``."""
+    """Sampled trajectories: segment end times ``[K, N]`` and turn rates ``[K, N]``."""
 
     seg_end: torch.Tensor
     seg_rate: torch.Tensor
 
     def turn_rate(self, time: torch.Tensor) -> torch.Tensor:
         """Turn rate (rad/s) in force at ``time`` ``[N]``."""
-        idx = (time.unsqueeze(-1) >= self.seg_end).sum(-1, keepdim=True)
-        idx = idx.clamp_max(self.seg_end.shape[-1] - 1)
-        return self.seg_rate.gather(-1, idx).squeeze(-1)
+        return turn_rate(self.seg_end, self.seg_rate, time)
+
+
+def turn_rate(seg_end: torch.Tensor, seg_rate: torch.Tensor, time: torch.Tensor) -> torch.Tensor:
+    """Rate of the segment [previous end, end) that holds ``time``: a masked sum, no gather.
+
+    The segments partition [0, inf), so exactly one term is non-zero and the sum is exact;
+    unlike a gather it vectorizes when the env step is compiled.
+    """
+    start = torch.cat((torch.zeros_like(seg_end[:1]), seg_end[:-1]))
+    return torch.where((time >= start) & (time < seg_end), seg_rate, 0.0).sum(0)
 
 
 def _uniform(lo: float, hi: float, shape, gen: torch.Generator) -> torch.Tensor:
@@ -69,12 +78,12 @@ def sample_plan(spec: SwarmSpec, n: int, swarm_speed: float, gen: torch.Generato
         duration[:, 1::2] = torch.where(is_turn, angle / turn_rate.abs(), duration[:, 1::2])
     seg_end = duration.cumsum(-1)
     seg_end[:, -1] = math.inf
-    return SwarmPlan(seg_end=seg_end, seg_rate=rate)
+    return SwarmPlan(seg_end=seg_end.T.contiguous(), seg_rate=rate.T.contiguous())
 
 
 def concat_plans(old: SwarmPlan, new: SwarmPlan, mask: torch.Tensor) -> SwarmPlan:
     """Replace the trajectories of the episodes in ``mask`` (partial reset)."""
     return SwarmPlan(
-        seg_end=torch.where(mask.unsqueeze(-1), new.seg_end, old.seg_end),
-        seg_rate=torch.where(mask.unsqueeze(-1), new.seg_rate, old.seg_rate),
+        seg_end=torch.where(mask, new.seg_end, old.seg_end),
+        seg_rate=torch.where(mask, new.seg_rate, old.seg_rate),
     )
