@@ -148,3 +148,26 @@ def test_closing_term_pays_the_distance_closed(cfg):
     extra = (b["next", "reward"] - a["next", "reward"]).squeeze(-1)
     assert torch.allclose(extra, closed / (cfg.env.swarm_speed * cfg.env.dt), atol=1e-5)
     assert closed.abs().max() > 10  # a real signal, not a rounding error
+
+
+def test_compiled_step_matches_eager(cfg):
+    """``env.compile`` (the fast path of experiments/benchmark_env.py) flies the same physics."""
+    from dataclasses import replace
+
+    envs = [
+        make_env(replace(cfg.env, compile=c), cfg.scenario["train"], num_envs=256, seed=5)
+        for c in (False, True)
+    ]
+    tds = [env.reset() for env in envs]
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(30):
+        action = 2 * torch.rand(256, 2, generator=gen) - 1
+        for i, env in enumerate(envs):
+            tds[i]["action"] = action
+            tds[i] = env.step(tds[i])["next"]
+        eager, compiled = tds
+        assert torch.allclose(eager["observation"], compiled["observation"], atol=1e-4)
+        assert torch.allclose(eager["drone_pos"], compiled["drone_pos"], rtol=1e-5, atol=1e-2)
+        assert torch.equal(eager["violation"], compiled["violation"])
+        assert torch.equal(eager["done"], compiled["done"])
+        assert torch.allclose(eager["reward"], compiled["reward"], atol=1e-4)
