@@ -1,3 +1,4 @@
+import sys
 from pathlib import Path
 
 import pytest
@@ -8,6 +9,8 @@ import rlctl
 from rlctl.config import register_schemas, to_eval_config
 
 CONF_DIR = str(Path(rlctl.__file__).parent / "conf")
+ROOT = Path(__file__).resolve().parents[1]
+RLCTL = str(Path(sys.executable).parent / "rlctl")  # the console script of this venv
 register_schemas()
 torch.set_num_threads(2)
 

@@ -2,8 +2,6 @@
 
 import os
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 from hydra.errors import ConfigCompositionException
@@ -14,9 +12,8 @@ from rlctl.evaluate import job
 from rlctl.evaluate.job import run_eval
 from rlctl.io import atomic_path
 
-from .conftest import compose_raw, eval_config
+from .conftest import RLCTL, compose_raw, eval_config
 
-RLCTL = str(Path(sys.executable).parent / "rlctl")
 TINY = ["episodes=6", "scenarios=[spawn_ahead,catch_up]", "record.episodes=1", "progress=false"]
 
 

@@ -4,8 +4,6 @@ import math
 import random
 import shutil
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 import torch
@@ -26,9 +24,9 @@ from rlctl.controllers.safeguards import SafeguardSpec
 from rlctl.evaluate.report import read_metrics_csv
 from rlctl.sim.physics import FlightLimits
 
-ROOT = Path(__file__).resolve().parents[1]
+from .conftest import RLCTL, ROOT
+
 POLICY = ROOT / "experiments/policies/sac_heading_safeguards.pt"
-RLCTL = str(Path(sys.executable).parent / "rlctl")
 COARSE = GridSpec(x_max=30000, y_max=30000, dx=3000, dy=3000, dtheta=15)
 
 

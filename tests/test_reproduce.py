@@ -1,11 +1,9 @@
 """``rlctl reproduce --quick``: every table of the paper, end to end through the CLI."""
 
 import subprocess
-import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-RLCTL = str(Path(sys.executable).parent / "rlctl")
+from .conftest import RLCTL, ROOT
+
 TITLES = [
     "### Catch-up",
     "### Close-up precision",

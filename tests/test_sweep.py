@@ -4,7 +4,6 @@ import csv
 import math
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 from statistics import mean
 
@@ -17,10 +16,9 @@ from rlctl.compare.runs import CompareError
 from rlctl.compare.table import mean_ci
 from rlctl.evaluate.report import read_metrics_csv
 
+from .conftest import RLCTL, ROOT
 from .test_train import TINY
 
-RLCTL = str(Path(sys.executable).parent / "rlctl")
-ROOT = Path(__file__).resolve().parents[1]
 SWEEP_TINY = [a for a in TINY if not a.startswith("collector.total_frames")] + [
     "collector.total_frames=512"
 ]

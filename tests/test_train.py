@@ -2,9 +2,7 @@
 
 import signal
 import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 import torch
@@ -13,7 +11,8 @@ from rlctl.controllers.rl import load_rl_controller
 from rlctl.sim.physics import FlightLimits
 from rlctl.train.checkpoint import CheckpointError, load_policy_file
 
-RLCTL = str(Path(sys.executable).parent / "rlctl")
+from .conftest import RLCTL
+
 TINY = [
     "collector.num_envs=16",
     "collector.frames_per_batch=256",

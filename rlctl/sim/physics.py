@@ -50,10 +50,6 @@ def rotate(vec: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
     return torch.stack((c * x - s * y, s * x + c * y), dim=-1)
 
 
-def heading_vector(heading: torch.Tensor) -> torch.Tensor:
-    return torch.stack((torch.cos(heading), torch.sin(heading)), dim=-1)
-
-
 def relative_velocity(
     rel_heading: torch.Tensor, speed: torch.Tensor, swarm_speed: float
 ) -> torch.Tensor:
