@@ -22,10 +22,9 @@ import gymnasium
 import numpy as np
 import torch
 
-import rlctl  # noqa: F401  (registers rlctl/DroneFormation-v0)
-from rlctl.config import EnvSpec
 from rlctl.envs.build import make_env
-from rlctl.envs.gym_env import load_scenario
+from rlctl.envs.gym_env import ENV_ID, load_scenario
+from rlctl.schema.env import EnvSpec
 
 RESULTS = Path(__file__).resolve().parent / "results" / "benchmark_env.md"
 SIZES = (1, 1024, 8192)
@@ -67,7 +66,7 @@ def bench_torchrl(n: int, compile: bool, seconds: float) -> tuple[int, float, fl
 
 
 def bench_gym(seconds: float) -> tuple[int, float]:
-    env = gymnasium.make("rlctl/DroneFormation-v0")
+    env = gymnasium.make(ENV_ID)
     env.reset(seed=0)
     action = np.array(ACTION, dtype=np.float32)
 

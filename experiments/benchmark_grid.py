@@ -23,11 +23,12 @@ import torch
 from tensordict import TensorDict
 from torchrl.modules import MLP
 
-from rlctl.analysis.consistency import ChecksSpec, analyze_controller, run_checks
+from rlctl.analysis.consistency import analyze_controller, run_checks
 from rlctl.analysis.discrete import discretize
 from rlctl.analysis.export_c import c_header
-from rlctl.analysis.grid import GridSpec
-from rlctl.controllers.rl import load_rl_controller
+from rlctl.policies.learned import DiscretePolicy, load_rl_controller
+from rlctl.schema.analysis import ChecksSpec
+from rlctl.schema.grid import GridSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 C_MAIN = r"""
@@ -72,8 +73,6 @@ def main() -> None:
     torch.set_num_threads(1)  # one decision at a time: what a flight computer does
     spec = GridSpec()
     payload = discretize(Path(args.policy), spec)
-    from rlctl.analysis.discrete import DiscretePolicy
-
     grid = DiscretePolicy(payload)
     table = grid.table()
     rng = random.Random(0)

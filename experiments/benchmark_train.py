@@ -33,13 +33,17 @@ from omegaconf import OmegaConf
 from tensordict.nn import TensorDictModule
 
 import rlctl
-from rlctl.config import register_schemas
-from rlctl.controllers.rl import rl_controller
+from rlctl.envs.gym_env import ENV_ID
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
-from rlctl.train.builders import make_actor, make_algorithm, make_collector, make_train_env
-from rlctl.train.loop import eval_config, train
-from rlctl.train.schema import TrainConfig
+from rlctl.policies.learned import rl_controller
+from rlctl.policies.networks import make_actor
+from rlctl.schema.store import register_schemas
+from rlctl.schema.train import TrainConfig
+from rlctl.schema.train import eval_config_for as eval_config
+from rlctl.train.algorithm import make_algorithm
+from rlctl.train.builders import make_collector, make_train_env
+from rlctl.train.loop import train
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results" / "benchmark_train.md"
@@ -68,7 +72,7 @@ def train_config(*overrides) -> TrainConfig:
 
 def update_rates(cfg: TrainConfig) -> dict[str, float]:
     env = make_train_env(cfg)
-    actor = make_actor(cfg, env)
+    actor = make_actor(cfg)
     with torch.no_grad():
         actor(env.reset())
     algo = make_algorithm(cfg, env, actor)
@@ -76,21 +80,13 @@ def update_rates(cfg: TrainConfig) -> dict[str, float]:
     start = time.perf_counter()
     frames = 0
     for data in collector:
-        algo.buffer.extend(data.reshape(-1).select(*algo.buffer_keys))
+        algo.store(data)
         frames += data.numel()
     collect_fps = frames / (time.perf_counter() - start)
     collector.shutdown()
     collect_fps_2 = collect_rate(replace(cfg, collector=replace(cfg.collector, workers=2)), actor)
 
-    def step(batch):
-        out = algo.loss(batch)
-        total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-        for opt in algo.optims.values():
-            opt.zero_grad()
-        total.backward()
-        for opt in algo.optims.values():
-            opt.step()
-        algo.target.step()
+    step = algo.update_step  # the very update the trainer runs
 
     def rate(fn, n=300) -> float:
         for _ in range(10):
@@ -176,9 +172,7 @@ def sb3_to_threshold(cfg: TrainConfig, threshold: float, budget: float, every: f
     from stable_baselines3.common.callbacks import BaseCallback
 
     reward = OmegaConf.to_container(OmegaConf.structured(cfg.reward))
-    env = gymnasium.make(
-        "rlctl/DroneFormation-v0", scenario=cfg.train_scenario, reward=reward, heading_only=True
-    )
+    env = gymnasium.make(ENV_ID, scenario=cfg.train_scenario, reward=reward, heading_only=True)
     model = SAC("MlpPolicy", env, seed=cfg.seed, device="cpu", verbose=0)
     actor = TensorDictModule(Sb3Actor(model), in_keys=["observation"], out_keys=["action"])
     controller = rl_controller(actor, cfg, cfg.env.limits())

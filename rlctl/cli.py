@@ -1,24 +1,39 @@
-"""``rlctl <command> [hydra overrides]``: every command is a Hydra app over ``rlctl/conf``."""
+"""``rlctl <command> [hydra overrides]``: every command is a Hydra app over ``rlctl/conf``.
+
+``compare`` and ``view`` read existing run directories and compose no config: they take
+plain argparse arguments.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
 
-from rlctl.config import register_schemas
+from rlctl.analysis import job as analysis_jobs
+from rlctl.apps import view
+from rlctl.apps.reproduce import run_reproduce
+from rlctl.apps.sweep import record_failure
+from rlctl.compare import job as compare_job
+from rlctl.evaluate.job import run_eval
+from rlctl.schema.store import register_schemas
+from rlctl.schema.train import validate_train
+from rlctl.train.loop import train
 
-register_schemas()
+
+def _run_dir() -> Path:
+    return Path(HydraConfig.get().runtime.output_dir)
 
 
 @hydra.main(version_base=None, config_path="conf", config_name="eval")
 def eval_app(cfg: DictConfig) -> float:
-    from rlctl.evaluate.job import run_eval
-
-    summary = run_eval(cfg, Path(HydraConfig.get().runtime.output_dir))
+    """Returns the mean approach speed over scenarios and controllers (a sweep objective)."""
+    summary = run_eval(cfg, _run_dir())
     speeds = [s["mean_approach_speed"] for by_c in summary.values() for s in by_c.values()]
     return sum(speeds) / len(speeds)
 
@@ -30,14 +45,7 @@ def train_app(cfg: DictConfig) -> float:
     In a multirun a failing job is recorded (``FAILED`` in its run directory) and returns
     NaN, so the other jobs run and keep their results; a single run fails normally.
     """
-    from hydra.types import RunMode
-    from omegaconf import OmegaConf
-
-    from rlctl.sweep import record_failure
-    from rlctl.train.loop import train
-    from rlctl.train.schema import validate_train
-
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    run_dir = _run_dir()
     try:
         train_cfg = OmegaConf.to_object(cfg)
         validate_train(train_cfg)
@@ -51,59 +59,77 @@ def train_app(cfg: DictConfig) -> float:
     return summary.get("spawn_ahead", {}).get("rl", {}).get("mean_approach_speed", float("nan"))
 
 
-def _analysis_app(config_name: str, job: str):
+def _typed_app(config_name: str, job):
+    """A Hydra app that hands ``job`` the config as its dataclass and the run directory."""
+
     @hydra.main(version_base=None, config_path="conf", config_name=config_name)
-    def app(cfg: DictConfig) -> None:
-        from omegaconf import OmegaConf
-
-        from rlctl.analysis import job as jobs
-
-        getattr(jobs, job)(OmegaConf.to_object(cfg), Path(HydraConfig.get().runtime.output_dir))
+    def app(cfg: DictConfig):
+        return job(OmegaConf.to_object(cfg), _run_dir())
 
     return app
-
-
-@hydra.main(version_base=None, config_path="conf", config_name="reproduce")
-def reproduce_app(cfg: DictConfig) -> None:
-    from omegaconf import OmegaConf
-
-    from rlctl.reproduce import run_reproduce
-
-    run_reproduce(OmegaConf.to_object(cfg), Path(HydraConfig.get().runtime.output_dir))
 
 
 COMMANDS = {
     "eval": eval_app,
     "train": train_app,
-    "analyze": _analysis_app("analyze", "run_analyze"),
-    "discretize": _analysis_app("discretize", "run_discretize"),
-    "export-c": _analysis_app("export_c", "run_export_c"),
-    "reproduce": reproduce_app,
+    "analyze": _typed_app("analyze", analysis_jobs.run_analyze),
+    "discretize": _typed_app("discretize", analysis_jobs.run_discretize),
+    "export-c": _typed_app("export_c", analysis_jobs.run_export_c),
+    "reproduce": _typed_app("reproduce", run_reproduce),
 }
+PLAIN_COMMANDS = {"compare": compare_job.main, "view": view.main}
 USAGE = (
     f"usage: rlctl {{{','.join(COMMANDS)}}} [hydra overrides]  (rlctl eval --help)\n"
     "       rlctl compare SWEEP_DIR [RUN_DIR ...] | rlctl view RUN_DIR [--web]"
 )
+RENAMED = {
+    "env.num_envs": "batch_size (rlctl eval) or collector.num_envs (rlctl train)",
+    "safeguards.margin": "control.cone_margin (one cone for PROPORTIONAL and the safeguard)",
+}
+"""Keys that were renamed: an override of the old name fails with this hint."""
 
 
-PLAIN_COMMANDS = {"compare": "rlctl.compare.job", "view": "rlctl.view"}
-"""Commands over existing run directories: argparse, not Hydra (they compose no config)."""
+def renamed_key(overrides: list[str]) -> str | None:
+    """The error line for the first override that uses a renamed key, if any."""
+    for item in overrides:
+        key = item.split("=", 1)[0].lstrip("+~")
+        if key in RENAMED:
+            return f"rlctl: error: {key} was renamed: use {RENAMED[key]}"
+    return None
 
 
-def main() -> None:
-    if len(sys.argv) >= 2 and sys.argv[1] in PLAIN_COMMANDS:
-        import importlib
+@contextlib.contextmanager
+def _argv(argv: list[str]):
+    """Hydra reads ``sys.argv``: present it the command's own, and restore it afterwards."""
+    saved = sys.argv
+    sys.argv = argv
+    try:
+        yield
+    finally:
+        sys.argv = saved
 
-        importlib.import_module(PLAIN_COMMANDS[sys.argv[1]]).main(sys.argv[2:])
+
+def main(argv: list[str] | None = None) -> None:
+    """Dispatch ``rlctl <command>``; ``argv`` excludes the program name (default: ``sys.argv[1:]``).
+
+    Exits with status 2 and the usage on an unknown command, with a hint on a renamed key.
+    """
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args and args[0] in PLAIN_COMMANDS:
+        PLAIN_COMMANDS[args[0]](args[1:])
         return
-    if len(sys.argv) < 2 or sys.argv[1] not in COMMANDS:
+    if not args or args[0] not in COMMANDS:
         print(USAGE, file=sys.stderr)
         raise SystemExit(2)
-    command = sys.argv.pop(1)
-    if command == "reproduce" and "--quick" in sys.argv:  # the documented short form
-        sys.argv[sys.argv.index("--quick")] = "quick=true"
-    sys.argv[0] = f"rlctl {command}"
-    COMMANDS[command]()
+    command, rest = args[0], args[1:]
+    message = renamed_key(rest)
+    if message:
+        raise SystemExit(message)
+    if command == "reproduce":  # the documented short form
+        rest = ["quick=true" if a == "--quick" else a for a in rest]
+    register_schemas()
+    with _argv([f"rlctl {command}", *rest]):
+        COMMANDS[command]()
 
 
 if __name__ == "__main__":

@@ -6,11 +6,36 @@ import torch
 from hydra import compose, initialize_config_dir
 
 import rlctl
-from rlctl.config import register_schemas, to_eval_config
+from rlctl.evaluate.job import to_eval_config
+from rlctl.schema.grid import GridSpec
+from rlctl.schema.store import register_schemas
 
 CONF_DIR = str(Path(rlctl.__file__).parent / "conf")
 ROOT = Path(__file__).resolve().parents[1]
 RLCTL = str(Path(sys.executable).parent / "rlctl")  # the console script of this venv
+POLICY = ROOT / "experiments/policies/sac_heading_safeguards.pt"
+"""The shipped heading-only policy: the subject of the grid and supervisor tests."""
+COARSE = GridSpec(x_max=30000, y_max=30000, dx=3000, dy=3000, dtheta=15)
+"""A grid small enough to discretize in a second."""
+TINY_TRAIN = [
+    "collector.num_envs=16",
+    "collector.frames_per_batch=256",
+    "collector.total_frames=1024",
+    "collector.init_random_frames=256",
+    "algo.batch_size=64",
+    "model.hidden=[32,32]",
+    "eval.interval_frames=512",
+    "eval.episodes=4",
+    "eval.scenarios=[spawn_ahead]",
+    "eval.final_episodes=4",
+    "eval.final_scenarios=[spawn_ahead]",
+    "eval.final_controllers=[rl,proportional]",
+    "checkpoint_interval=256",
+    "scenario.spawn_ahead.max_steps=40",
+    "scenario.train.max_steps=60",
+    "progress=false",
+]
+"""``rlctl train`` overrides for a run of seconds."""
 register_schemas()
 torch.set_num_threads(2)
 

@@ -7,15 +7,17 @@ import torch
 from tensordict.nn import TensorDictModule
 
 from rlctl.analysis.consistency import ChecksSpec, analyze_controller, run_checks
-from rlctl.analysis.grid import GridError, GridSpec
 from rlctl.controllers.baselines import (
     CONTROLLER_KEYS,
     ControlSpec,
     Proportional,
     proportional_command,
 )
-from rlctl.controllers.registry import make_controller, with_safeguards
-from rlctl.controllers.safeguards import SafeguardSpec
+from rlctl.controllers.safeguards import with_safeguards
+from rlctl.policies.registry import ControllerContext, make_controller
+from rlctl.schema.checks import ConfigError
+from rlctl.schema.control import SafeguardSpec
+from rlctl.schema.grid import GridSpec
 from rlctl.sim.physics import FlightLimits, normalize_command
 
 LIMITS = FlightLimits()
@@ -91,7 +93,7 @@ def test_wrong_way_is_flagged_and_the_safeguards_clear_it():
 
 
 def test_pursuit_breaks_the_direction_constraint_behind():
-    pursuit = make_controller("pursuit", LIMITS, CONTROL, SafeguardSpec())
+    pursuit = make_controller("pursuit", ControllerContext(LIMITS, CONTROL, SafeguardSpec()))
     report = run_checks(analyze_controller(pursuit, SPEC, LIMITS), ChecksSpec())
     assert report["direction"]["flagged"] > 0
 
@@ -129,7 +131,7 @@ def Proportional_policy():  # noqa: N802
 )
 def test_bad_grid_specs_fail_naming_the_key(field, value, allowed):
     spec = GridSpec(**{field: value})
-    with pytest.raises(GridError) as err:
+    with pytest.raises(ConfigError) as err:
         spec.validate()
     assert f"grid.{field}" in str(err.value) and allowed in str(err.value)
 

@@ -3,11 +3,11 @@
 import pytest
 import torch
 
-from rlctl.controllers.registry import make_controller
-from rlctl.controllers.safeguards import SafeguardSpec
 from rlctl.envs.build import make_env
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate, run_episodes
+from rlctl.policies.registry import ControllerContext, make_controller
+from rlctl.schema.control import SafeguardSpec
 
 from .conftest import eval_config
 
@@ -48,7 +48,9 @@ def test_close_up_proportional_ends_within_5_m():
     cfg = eval_config("episodes=50", "scenarios=[close_up]", "controllers=[proportional]")
     sc = cfg.scenario["close_up"]
     env = make_env(cfg.env, sc, num_envs=50, seed=1)
-    policy = make_controller("proportional", env.base_env.limits, cfg.control, cfg.safeguards)
+    policy = make_controller(
+        "proportional", ControllerContext(env.base_env.limits, cfg.control, cfg.safeguards)
+    )
     batch = run_episodes(env, policy, zigzag_threshold=5.0)
     assert batch.metrics["success"].all()
     assert (batch.metrics["final_distance"] < 5.0).all()
@@ -70,8 +72,8 @@ def test_safeguard_transform_and_wrapper_agree():
     wrapped_env = make_env(cfg.env, sc, num_envs=32, seed=5)
     guarded_env = make_env(cfg.env, sc, num_envs=32, seed=5, safeguards=spec)
     lim = wrapped_env.base_env.limits
-    wrapper = make_controller("pursuit+safeguards", lim, cfg.control, spec)
-    raw = make_controller("pursuit", lim, cfg.control, spec)
+    wrapper = make_controller("pursuit+safeguards", ControllerContext(lim, cfg.control, spec))
+    raw = make_controller("pursuit", ControllerContext(lim, cfg.control, spec))
     a, b = wrapped_env.reset(), guarded_env.reset()
     for _ in range(50):
         a = wrapped_env.step(wrapper(a))["next"]

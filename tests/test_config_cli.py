@@ -7,10 +7,10 @@ import pytest
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError, ValidationError
 
-from rlctl.config import ConfigError, to_eval_config
 from rlctl.evaluate import job
-from rlctl.evaluate.job import run_eval
-from rlctl.io import atomic_path
+from rlctl.evaluate.job import run_eval, to_eval_config
+from rlctl.output.atomic import atomic_path
+from rlctl.schema.checks import ConfigError
 
 from .conftest import RLCTL, compose_raw, eval_config
 
@@ -125,3 +125,23 @@ def test_atomic_path_keeps_the_old_file_on_failure(tmp_path):
         raise RuntimeError("killed")
     assert target.read_text() == "old"
     assert os.listdir(tmp_path) == ["metrics.csv"]
+
+
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [("env.num_envs=64", "batch_size"), ("safeguards.margin=5", "control.cone_margin")],
+)
+def test_renamed_keys_fail_in_one_line_naming_the_new_key(tmp_path, old, new):
+    run = subprocess.run(
+        [RLCTL, "eval", old, f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True
+    )
+    assert run.returncode != 0
+    assert run.stderr.strip().count("\n") == 0 and new in run.stderr
+    assert "Traceback" not in run.stderr and not (tmp_path / "run").exists()
+
+
+def test_help_lists_the_config_groups():
+    run = subprocess.run([RLCTL, "eval", "--help"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "env: default" in run.stdout and "supervisor: default, paper" in run.stdout
+    assert "batch_size: 1024" in run.stdout and "cone_margin: 10.0" in run.stdout

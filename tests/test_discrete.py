@@ -9,31 +9,24 @@ import pytest
 import torch
 from rerun.chunk import RrdReader
 
-from rlctl.analysis.discrete import (
-    DiscretePolicy,
-    GridLookup,
-    discretize,
-    load_grid,
-    save_grid,
-)
+from rlctl.analysis.discrete import discretize
 from rlctl.analysis.export_c import c_header
-from rlctl.analysis.grid import GridError, GridSpec
 from rlctl.analysis.verify import verify_grid
 from rlctl.controllers.baselines import ControlSpec
+from rlctl.controllers.grid import GridLookup
 from rlctl.controllers.safeguards import SafeguardSpec
 from rlctl.evaluate.report import read_metrics_csv
+from rlctl.policies.files import ArtifactError, write_payload
+from rlctl.policies.learned import DiscretePolicy, load_grid
 from rlctl.sim.physics import FlightLimits
 
-from .conftest import RLCTL, ROOT
-
-POLICY = ROOT / "experiments/policies/sac_heading_safeguards.pt"
-COARSE = GridSpec(x_max=30000, y_max=30000, dx=3000, dy=3000, dtheta=15)
+from .conftest import COARSE, POLICY, RLCTL, ROOT
 
 
 @pytest.fixture(scope="module")
 def grid_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("grid") / "grid.pt"
-    save_grid(path, discretize(POLICY, COARSE))
+    write_payload(path, discretize(POLICY, COARSE))
     return path
 
 
@@ -125,16 +118,16 @@ def test_verification_catches_a_grid_whose_safeguards_are_off(grid_file):
 def test_truncated_or_foreign_grid_files_fail_clearly(grid_file, tmp_path):
     cut = tmp_path / "cut.pt"
     cut.write_bytes(grid_file.read_bytes()[:1000])
-    with pytest.raises(GridError, match="unreadable"):
+    with pytest.raises(ArtifactError, match="unreadable"):
         load_grid(cut)
-    with pytest.raises(GridError, match="format"):
+    with pytest.raises(ArtifactError, match="format"):
         load_grid(POLICY)
-    with pytest.raises(GridError, match="expected variant 'full_action'"):
+    with pytest.raises(ArtifactError, match="expected variant 'full_action'"):
         load_grid(grid_file, expect_variant="full_action")
     payload = torch.load(grid_file, weights_only=True)
     payload["actions"] = payload["actions"][:-1]
-    save_grid(tmp_path / "bad.pt", payload)
-    with pytest.raises(GridError, match="shape"):
+    write_payload(tmp_path / "bad.pt", payload)
+    with pytest.raises(ArtifactError, match="shape"):
         load_grid(tmp_path / "bad.pt")
 
 

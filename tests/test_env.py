@@ -6,9 +6,9 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
-from rlctl.controllers.safeguards import SafeguardSpec
 from rlctl.envs.build import make_env
-from rlctl.envs.transforms import formation_observation
+from rlctl.schema.control import SafeguardSpec
+from rlctl.sim.observation import formation_observation
 from rlctl.sim.physics import FlightLimits, advance_swarm, step_limits
 
 from .conftest import eval_config

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import rlctl  # noqa: F401  (registers rlctl/DroneFormation-v0)
+import rlctl.envs.gym_env  # noqa: F401  (registers rlctl/DroneFormation-v0)
 
 ENV_ID = "rlctl/DroneFormation-v0"
 

@@ -4,7 +4,6 @@ import math
 
 import torch
 
-from rlctl.evaluate.job import reference_policies
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
 from rlctl.sim.physics import closing_speed_bound
@@ -17,10 +16,10 @@ def test_optimal_respects_and_approaches_the_analytic_bounds():
         "controllers=[optimal,proportional]",
         "scenarios=[catch_up,spawn_ahead]",
         "episodes=16",
-        "env.num_envs=16",
+        "batch_size=16",
         "record.episodes=0",
     )
-    s = summarize(evaluate(cfg, reference_policies(cfg))[0])
+    s = summarize(evaluate(cfg)[0])
     lim = cfg.env.limits()
     widest = math.atan2(3000.0, 10000.0)  # both spawn boxes: |lateral| <= 3 km, >= 10 km away
     ahead_bound = float(closing_speed_bound(torch.tensor(widest), lim))

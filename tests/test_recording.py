@@ -10,15 +10,11 @@ import pytest
 import torch
 from rerun.chunk import RrdReader
 
+from rlctl.evaluate.metrics import EpisodeTracker
 from rlctl.evaluate.runner import EpisodeBatch, evaluate
-from rlctl.record.rerun_log import (
-    APP_ID,
-    episode_path,
-    recording_id,
-    rising_edges,
-    write_eval_recording,
-    zigzag_steps,
-)
+from rlctl.output.recording import APP_ID, recording_id
+from rlctl.record.episode import rising_edges
+from rlctl.record.eval_recording import episode_path, write_eval_recording
 
 from .conftest import eval_config
 
@@ -50,7 +46,6 @@ def rrd(evaluation, tmp_path_factory):
         run_id=RUN_ID,
         properties=PROPERTIES,
         dt=cfg.env.dt,
-        zigzag_threshold_deg=cfg.zigzag_threshold,
     )
     return path
 
@@ -157,12 +152,31 @@ def test_properties_are_static_text(chunks):
     assert _column(run, "config") == [[PROPERTIES["config"]]]
 
 
+def _zigzag_rows(degrees: list[float]) -> list[int]:
+    """Rows where the tracker (the one zigzag rule) says a zigzag ends."""
+    rows = torch.tensor(np.radians(degrees), dtype=torch.float32)[:, None]
+
+    def td(t):
+        no = torch.zeros(1, 1, dtype=torch.bool)
+        return {
+            "distance": torch.ones(1),
+            "rel_heading": rows[t],
+            "violation": no,
+            "terminated": no,
+            "done": no,
+        }
+
+    tracker = EpisodeTracker(td(0), 1.0, 5.0)
+    flips = [bool(tracker.update(td(t))) for t in range(1, len(rows))]
+    assert int(tracker.zigzags) == sum(flips)
+    return [t + 1 for t, f in enumerate(flips) if f]
+
+
 def test_zigzag_rule_uses_hysteresis():
-    deg = np.radians([0, 10, 3, -3, -10, -2, 12, 4, 20])
     # side: 0, +, +, +, -, -, +, +, +  -> flips at rows 4 and 6
-    assert zigzag_steps(deg, 5.0).tolist() == [4, 6]
-    assert zigzag_steps(np.radians([-10, 10]), 5.0).tolist() == [1]
-    assert zigzag_steps(np.radians([1.0, 4.0]), 5.0).tolist() == []
+    assert _zigzag_rows([0, 10, 3, -3, -10, -2, 12, 4, 20]) == [4, 6]
+    assert _zigzag_rows([-10, 10]) == [1]
+    assert _zigzag_rows([1.0, 4.0]) == []
 
 
 def test_rising_edges():
@@ -182,10 +196,11 @@ def test_padding_after_an_episode_is_dropped(tmp_path):
     traces["violation"][6, 1] = True
     traces["safeguard_speed"] = torch.zeros(rows, n, dtype=torch.bool)
     traces["safeguard_speed"][:, 0] = torch.tensor([0, 1, 1, 1, 0, 1, 1], dtype=torch.bool)
+    traces["zigzag"] = torch.zeros(rows, n, dtype=torch.bool)
     batch = EpisodeBatch(metrics={}, traces=traces, lengths=torch.tensor([3, 6]))
     path = tmp_path / "eval.rrd"
     path.write_bytes(b"stale")
-    kw = dict(run_id="eval/synthetic", properties={}, dt=0.5, zigzag_threshold_deg=5.0)
+    kw = dict(run_id="eval/synthetic", properties={}, dt=0.5)
     write_eval_recording(path, {("s", "c"): batch}, **kw)
 
     temporal = defaultdict(list)

@@ -2,7 +2,11 @@
 
 import subprocess
 
+import pytest
+
 from .conftest import RLCTL, ROOT
+
+pytestmark = pytest.mark.slow  # end-to-end through the CLI: minutes, not seconds
 
 TITLES = [
     "### Catch-up",

@@ -9,10 +9,11 @@ from hypothesis import strategies as st
 from tensordict.nn import TensorDictModule
 from torch import nn
 
-from rlctl.config import EnvSpec, validate_env, validate_scenario
-from rlctl.controllers.registry import make_controller, with_safeguards
+from rlctl.controllers.safeguards import with_safeguards
 from rlctl.envs.build import make_env
 from rlctl.evaluate.runner import run_episodes
+from rlctl.policies.registry import ControllerContext, make_controller
+from rlctl.schema.env import EnvSpec, validate_env, validate_scenario
 
 from .conftest import eval_config
 
@@ -72,7 +73,9 @@ def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, poli
     env = make_env(env_spec, sc, num_envs=32, seed=seed)
     lim = env.base_env.limits
     if policy == "random":
-        guarded = make_controller("random+safeguards", lim, CFG.control, CFG.safeguards, seed)
+        guarded = make_controller(
+            "random+safeguards", ControllerContext(lim, CFG.control, CFG.safeguards), seed
+        )
     else:
         inner = TensorDictModule(Constant(policy), in_keys=["speed"], out_keys=["action"])
         guarded = with_safeguards(inner, lim, CFG.control, CFG.safeguards)

@@ -9,14 +9,14 @@ from rlctl.evaluate.runner import evaluate
 
 from .conftest import eval_config
 
+pytestmark = pytest.mark.slow  # 300 episodes per shipped policy and scenario pair
+
 POLICIES = Path(__file__).resolve().parents[1] / "experiments" / "policies"
 SHIPPED = sorted(POLICIES.glob("*.pt"))
 
 
 @pytest.mark.parametrize("policy", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_policy_is_compliant_and_beats_proportional_by_zigzagging(policy):
-    from rlctl.controllers.rl import load_rl_controller
-
     cfg = eval_config(
         "episodes=300",
         "scenarios=[spawn_ahead]",
@@ -24,8 +24,7 @@ def test_shipped_policy_is_compliant_and_beats_proportional_by_zigzagging(policy
         f"policy={policy}",
         "record.episodes=0",
     )
-    limits = cfg.env.limits()
-    rows, _ = evaluate(cfg, {"rl": lambda s, seed: load_rl_controller(policy, limits)[0]})
+    rows, _ = evaluate(cfg)
     s = summarize(rows)["spawn_ahead"]
     assert s["rl"]["compliant"] and s["rl"]["success_rate"] == 1.0
     assert s["rl"]["mean_approach_speed"] >= 1.5 * s["proportional"]["mean_approach_speed"]

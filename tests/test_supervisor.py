@@ -5,24 +5,19 @@ import torch
 from rerun.chunk import RrdReader
 from tensordict import TensorDict
 
-from rlctl.analysis.discrete import discretize, load_grid, save_grid
-from rlctl.analysis.grid import GridSpec
-from rlctl.config import ConfigError
-from rlctl.controllers.baselines import ControlSpec, proportional_command
-from rlctl.controllers.safeguards import SafeguardSpec
-from rlctl.controllers.supervisor import (
-    SupervisorSpec,
-    ZoneMapError,
-    ZoneSpec,
-    supervised_controller,
-    validate_zone_map,
-    zone_index,
-)
+from rlctl.analysis.discrete import discretize
+from rlctl.controllers.baselines import proportional_command
+from rlctl.controllers.supervisor import supervised_controller, zone_index
 from rlctl.evaluate.job import run_eval
+from rlctl.policies.files import write_payload
+from rlctl.policies.learned import load_grid
+from rlctl.schema.checks import ConfigError
+from rlctl.schema.control import ControlSpec, SafeguardSpec
+from rlctl.schema.grid import GridSpec
+from rlctl.schema.supervisor import SupervisorSpec, ZoneSpec, validate_zone_map
 from rlctl.sim.physics import FlightLimits
 
-from .conftest import compose_raw, eval_config
-from .test_discrete import COARSE, POLICY
+from .conftest import COARSE, POLICY, compose_raw, eval_config
 
 
 def zones(*specs):
@@ -40,7 +35,7 @@ PAPER = zones(
 @pytest.fixture(scope="module")
 def grid_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("grid") / "grid.pt"
-    save_grid(path, discretize(POLICY, COARSE))
+    write_payload(path, discretize(POLICY, COARSE))
     return path
 
 
@@ -69,13 +64,13 @@ def test_a_partition_of_the_plane_is_accepted():
     ],
 )
 def test_bad_maps_are_rejected_with_a_clear_message(spec, message):
-    with pytest.raises(ZoneMapError, match=message.replace("[", r"\[").replace("]", r"\]")):
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
         validate_zone_map(spec)
 
 
 def test_a_bad_map_in_the_config_fails_before_work():
-    with pytest.raises((ZoneMapError, ConfigError), match="controller='magic'"):
-        eval_config("supervisor.zones.0.controller=magic")
+    with pytest.raises(ConfigError, match="controller='magic'"):
+        eval_config("supervisor.zones.0.controller=magic", "controllers=[supervised]", "grid=g.pt")
     assert compose_raw(["supervisor=paper"]).supervisor.name == "paper"
 
 
@@ -97,7 +92,9 @@ def test_supervised_routes_by_zone_and_off_grid_to_proportional(grid_file):
     grid = load_grid(grid_file)
     limits, control = FlightLimits(), ControlSpec()
     everywhere = zones(("all", "rl", [-180, 180], [0, None]))
-    controller = supervised_controller(everywhere, grid, limits, control, SafeguardSpec())
+    controller = supervised_controller(
+        everywhere, grid.actions, grid.spec, limits, control, SafeguardSpec()
+    )
     rel_pos = torch.tensor([[8000.0, 3000.0], [90000.0, 0.0]])  # on the grid / far off it
     td = TensorDict(
         {

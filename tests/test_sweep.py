@@ -17,7 +17,9 @@ from rlctl.compare.table import mean_ci
 from rlctl.evaluate.report import read_metrics_csv
 
 from .conftest import RLCTL, ROOT
-from .test_train import TINY
+from .conftest import TINY_TRAIN as TINY
+
+pytestmark = pytest.mark.slow  # end-to-end through the CLI: minutes, not seconds
 
 SWEEP_TINY = [a for a in TINY if not a.startswith("collector.total_frames")] + [
     "collector.total_frames=512"
@@ -174,7 +176,7 @@ def test_optuna_sweep_maximises_the_returned_metric(tmp_path):
 def test_view_finds_recordings_and_a_headless_screenshot_is_not_blank(sweep, tmp_path):
     from PIL import Image
 
-    from rlctl.view import recordings, screenshot, viewer_command
+    from rlctl.apps.view import recordings, screenshot, viewer_command
 
     files = recordings(sweep / "0")
     assert any(f.name == "eval.rrd" for f in files)

@@ -7,30 +7,14 @@ import time
 import pytest
 import torch
 
-from rlctl.controllers.rl import load_rl_controller
+from rlctl.policies.files import ArtifactError, read_policy
+from rlctl.policies.learned import load_rl_controller
 from rlctl.sim.physics import FlightLimits
-from rlctl.train.checkpoint import CheckpointError, load_policy_file
 
 from .conftest import RLCTL
+from .conftest import TINY_TRAIN as TINY
 
-TINY = [
-    "collector.num_envs=16",
-    "collector.frames_per_batch=256",
-    "collector.total_frames=1024",
-    "collector.init_random_frames=256",
-    "algo.batch_size=64",
-    "model.hidden=[32,32]",
-    "eval.interval_frames=512",
-    "eval.episodes=4",
-    "eval.scenarios=[spawn_ahead]",
-    "eval.final_episodes=4",
-    "eval.final_scenarios=[spawn_ahead]",
-    "eval.final_controllers=[rl,proportional]",
-    "checkpoint_interval=256",
-    "scenario.spawn_ahead.max_steps=40",
-    "scenario.train.max_steps=60",
-    "progress=false",
-]
+pytestmark = pytest.mark.slow  # end-to-end through the CLI: minutes, not seconds
 
 
 def _train(run_dir, *extra, check=True):
@@ -60,7 +44,7 @@ def test_training_writes_its_run_directory(trained):
 
 
 def test_policy_file_carries_its_config_and_loads_safely(trained):
-    payload = load_policy_file(trained)  # run directory -> best_policy.pt
+    payload = read_policy(trained)  # run directory -> best_policy.pt
     assert "heading_safeguards" in payload["config"]
     controller, train_cfg = load_rl_controller(trained / "policy.pt", FlightLimits())
     assert train_cfg.variant.heading_only and train_cfg.model.hidden == [32, 32]
@@ -87,19 +71,19 @@ def test_eval_runs_a_saved_policy(trained, tmp_path):
 
 
 def test_bad_policy_files_fail_clearly(tmp_path):
-    with pytest.raises(CheckpointError, match="no such file"):
-        load_policy_file(tmp_path / "missing.pt")
+    with pytest.raises(ArtifactError, match="no such file"):
+        read_policy(tmp_path / "missing.pt")
     truncated = tmp_path / "policy.pt"
     truncated.write_bytes(b"PK\x03\x04 not really a zip")
-    with pytest.raises(CheckpointError, match="unreadable"):
-        load_policy_file(truncated)
+    with pytest.raises(ArtifactError, match="unreadable"):
+        read_policy(truncated)
     torch.save({"format": "something-else"}, tmp_path / "other.pt")
-    with pytest.raises(CheckpointError, match="expected 'rlctl-policy-1'"):
-        load_policy_file(tmp_path / "other.pt")
+    with pytest.raises(ArtifactError, match="expected 'rlctl-policy-1'"):
+        read_policy(tmp_path / "other.pt")
     empty = tmp_path / "empty_run"
     empty.mkdir()
-    with pytest.raises(CheckpointError, match="without best_policy.pt"):
-        load_policy_file(empty)
+    with pytest.raises(ArtifactError, match="without best_policy.pt"):
+        read_policy(empty)
 
 
 def test_same_seed_same_train_csv(tmp_path):
@@ -150,7 +134,7 @@ def test_ppo_trains_resumes_and_evaluates(tmp_path):
         run_dir, "experiment=ppo_full_action", "collector.total_frames=768", f"resume={run_dir}"
     )
     assert resumed.returncode == 0
-    payload = load_policy_file(run_dir)
+    payload = read_policy(run_dir)
     controller, cfg = load_rl_controller(run_dir, FlightLimits())
     assert cfg.algo.name == "ppo" and payload["format"] == "rlctl-policy-1"
 
@@ -171,7 +155,7 @@ def test_ppo_trains_the_heading_only_variant_too(tmp_path):
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("algo.name=a2c", "algo.name='a2c' is invalid: allowed sac or ppo"),
+        ("algo.name=a2c", "algo.name='a2c' is invalid: allowed one of ['sac', 'ppo']"),
         ("algo.batch_size=500000", "algo.batch_size=500000 is invalid: allowed in [1, replay"),
         ("optim.lr=0", "optim.lr=0"),
     ],

@@ -11,14 +11,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from rlctl.analysis.consistency import CHECKS, GridAnalysis  # noqa: E402
-from rlctl.io import atomic_path  # noqa: E402
+from rlctl.analysis.consistency import CHECKS, GridAnalysis
+from rlctl.output.figures import plt, save_figure
 
 MARKERS = {"symmetry": "s", "discontinuity": "D", "goal_progress": "o", "direction": "X"}
 COLOURS = {"symmetry": "tab:orange", "discontinuity": "tab:purple", "goal_progress": "tab:red"}
@@ -27,6 +23,10 @@ ARROWS_PER_AXIS = 21
 
 
 def slice_figure(path: Path, analysis: GridAnalysis, k: int, title: str) -> None:
+    """Write the three panels of heading slice ``k`` (index on the grid's theta axis) to ``path``.
+
+    Axes are in km (drone minus set position, swarm frame); ``title`` opens the figure title.
+    """
     a, lim = analysis, analysis.limits
     x, y, theta = (t.numpy() / s for t, s in zip(a.spec.axes(), (1000, 1000, 1), strict=True))
     extent = [x[0] - a.spec.dx / 2000, x[-1] + a.spec.dx / 2000]
@@ -89,6 +89,4 @@ def slice_figure(path: Path, analysis: GridAnalysis, k: int, title: str) -> None
         axis.set_xlabel("x: drone - set position, along swarm (km)")
         axis.set_ylabel("y (km)")
     fig.suptitle(f"{title}: drone heading {math.degrees(own):+.0f} deg relative to the swarm")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=80, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=80)

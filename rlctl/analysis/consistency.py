@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 import torch
 
 from rlctl.analysis.discrete import controller_actions
-from rlctl.analysis.grid import GridSpec
+from rlctl.schema.analysis import ChecksSpec
+from rlctl.schema.grid import GridSpec
 from rlctl.sim.physics import (
     FlightLimits,
     closing_speed,
@@ -34,24 +35,6 @@ from rlctl.sim.physics import (
 )
 
 CHECKS = ("symmetry", "discontinuity", "goal_progress", "direction")
-
-
-@dataclass
-class ChecksSpec:
-    """YAML group ``checks``: thresholds of the consistency checks."""
-
-    symmetry_heading_deg: float = 10.0
-    """Symmetry: flag a cell whose mirrored heading differs by more than this (deg)."""
-    symmetry_speed: float = 10.0
-    """Symmetry: flag a cell whose mirrored speed differs by more than this (m/s)."""
-    jump_heading_deg: float = 90.0
-    """Discontinuity: flag a heading jump to a neighbouring cell above this (deg)."""
-    jump_speed_fraction: float = 0.5
-    """Discontinuity: flag a speed jump above this fraction of v_max - v_min."""
-    min_closing: float = 1.0
-    """Goal progress: a command closing slower than this (m/s) makes no progress..."""
-    min_distance: float = 1500.0
-    """...checked beyond this distance from the set position (m)."""
 
 
 @dataclass

@@ -6,11 +6,17 @@ import json
 import time
 from pathlib import Path
 
-import torch
-
+from rlctl.analysis.charts import slice_figure
 from rlctl.analysis.consistency import CHECKS, analyze_controller, domain_split, run_checks
-from rlctl.analysis.discrete import GRID_FORMAT, discretize, load_grid, save_grid
-from rlctl.analysis.schema import (
+from rlctl.analysis.discrete import discretize
+from rlctl.analysis.export_c import write_c_header
+from rlctl.analysis.recording import write_analysis_recording
+from rlctl.analysis.verify import verification_markdown, verify_grid
+from rlctl.output.atomic import atomic_write_text
+from rlctl.policies.files import GRID_FORMAT, file_format, write_payload
+from rlctl.policies.learned import load_grid, load_rl_controller
+from rlctl.policies.registry import ControllerContext, make_controller
+from rlctl.schema.analysis import (
     AnalyzeConfig,
     DiscretizeConfig,
     ExportCConfig,
@@ -18,42 +24,30 @@ from rlctl.analysis.schema import (
     validate_discretize,
     validate_export_c,
 )
-from rlctl.analysis.verify import verification_markdown, verify_grid
-from rlctl.io import atomic_write_text
-
-
-def _is_grid_file(path: Path) -> bool:
-    if not path.is_file():
-        return False
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception:
-        return False
-    return isinstance(payload, dict) and payload.get("format") == GRID_FORMAT
 
 
 def resolve_subject(cfg: AnalyzeConfig):
-    """(controller, limits, training config or None, label) for what ``cfg`` names."""
-    if cfg.controller is not None:
-        from rlctl.controllers.registry import make_controller
+    """(controller, limits, training config or None, label) for what ``cfg`` names.
 
+    A built-in controller flies ``cfg.env`` physics; a policy or grid file its own.
+    """
+    if cfg.controller is not None:
         limits = cfg.env.limits()
-        controller = make_controller(cfg.controller, limits, cfg.control, cfg.safeguards)
-        return controller, limits, None, cfg.controller
+        ctx = ControllerContext(limits, cfg.control, cfg.safeguards)
+        return make_controller(cfg.controller, ctx), limits, None, cfg.controller
     path = Path(cfg.policy)
-    if _is_grid_file(path):
+    if file_format(path) == GRID_FORMAT:
         grid = load_grid(path)
         train_cfg = grid.train_config()
         limits = train_cfg.env.limits()
         controller = grid.controller(limits, train_cfg.control, train_cfg.safeguards)
         return controller, limits, train_cfg, f"grid {path.name} ({grid.variant['name']})"
-    from rlctl.controllers.rl import load_rl_controller
-
     controller, train_cfg = load_rl_controller(path, None)
     return controller, train_cfg.env.limits(), train_cfg, f"rl {path} ({train_cfg.variant.name})"
 
 
 def consistency_markdown(label: str, report: dict) -> str:
+    """``consistency.md``: the checks' table and headline numbers."""
     lines = [f"# Consistency checks: {label}", ""]
     lines += [
         f"Grid {report['grid_shape']} = {report['cells']} cells, "
@@ -88,9 +82,7 @@ def consistency_markdown(label: str, report: dict) -> str:
 
 
 def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
-    from rlctl.analysis.charts import slice_figure
-    from rlctl.analysis.recording import write_analysis_recording
-
+    """``rlctl analyze``: the analysis, the checks, charts and ``analysis.rrd``."""
     validate_analyze(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
     controller, limits, train_cfg, label = resolve_subject(cfg)
@@ -127,10 +119,11 @@ def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
 
 
 def run_discretize(cfg: DiscretizeConfig, run_dir: Path) -> Path:
+    """``rlctl discretize``: the grid file, then its exhaustive verification."""
     validate_discretize(cfg)
     payload = discretize(Path(cfg.policy), cfg.grid)
     out = Path(cfg.out) if cfg.out else run_dir / "grid.pt"
-    save_grid(out, payload)
+    write_payload(out, payload)
     grid = load_grid(out)
     train_cfg = grid.train_config()
     report = verify_grid(grid, train_cfg.env.limits(), train_cfg.control, train_cfg.safeguards)
@@ -148,8 +141,7 @@ def run_discretize(cfg: DiscretizeConfig, run_dir: Path) -> Path:
 
 
 def run_export_c(cfg: ExportCConfig, run_dir: Path) -> Path:
-    from rlctl.analysis.export_c import write_c_header
-
+    """``rlctl export-c``: the grid as a self-contained C header."""
     validate_export_c(cfg)
     grid = load_grid(Path(cfg.grid))
     out = Path(cfg.out) if cfg.out else run_dir / f"{cfg.prefix}.h"

@@ -23,8 +23,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from rlctl.analysis.consistency import CHECKS, GridAnalysis
-from rlctl.io import atomic_path
-from rlctl.record.rerun_log import APP_ID, recording_id
+from rlctl.output.recording import NORTH_UP, open_recording
 
 FLAG_COLORS = {
     "symmetry": (255, 140, 0),
@@ -41,6 +40,7 @@ def _image(values) -> np.ndarray:
 
 
 def analysis_blueprint() -> rrb.Blueprint:
+    """Heading field on the left, the three maps in the middle, the report on the right."""
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial2DView(name="heading field (km, north up)", origin="/analysis/field"),
@@ -56,86 +56,75 @@ def analysis_blueprint() -> rrb.Blueprint:
     )
 
 
+def _log_static(rec, a: GridAnalysis, report_md: str) -> None:
+    rec.log("/analysis/report", rr.TextDocument(report_md, media_type="text/markdown"), static=True)
+    rec.log("/analysis/field", NORTH_UP, static=True)
+    rec.log(
+        "/analysis/field/set_position",
+        rr.Points2D([[0.0, 0.0]], radii=0.3, colors=(0, 0, 0), labels=["set position"]),
+        static=True,
+    )
+    best = _image(a.best_closing.numpy())
+    rec.log(
+        "/analysis/best_closing",
+        rr.Tensor(best, dim_names=["y", "x"], value_range=(float(best.min()), float(best.max()))),
+        static=True,
+    )
+
+
+def _log_slice(rec, a: GridAnalysis, k: int, own: float, share: np.ndarray, geometry) -> None:
+    """Heading slice ``k`` (drone heading ``own``): maps, arrows and flagged cells."""
+    origins, length, half = geometry
+    rec.set_time(TIMELINE, sequence=k)
+    rec.log(
+        "/analysis/slice",
+        rr.TextLog(f"drone heading {math.degrees(own):+.1f} deg relative to the swarm"),
+    )
+    speed = _image(a.speed[:, :, k].numpy())
+    range_ = (a.limits.v_min, a.limits.v_max)
+    rec.log("/analysis/speed", rr.Tensor(speed, dim_names=["y", "x"], value_range=range_))
+    rec.log(
+        "/analysis/closing_share",
+        rr.Tensor(_image(share[:, :, k]), dim_names=["y", "x"], value_range=(-1.0, 1.0)),
+    )
+    own_vec = np.tile([math.cos(own) * length, math.sin(own) * length], (len(origins), 1))
+    rec.log(
+        "/analysis/field/drone",
+        rr.Arrows2D(origins=origins, vectors=own_vec.astype(np.float32), colors=(160, 160, 160)),
+    )
+    chosen = a.heading[:, :, k].numpy().ravel()
+    vec = length * np.stack((np.cos(chosen), np.sin(chosen)), -1)
+    colors = np.where((chosen >= 0)[:, None], [[30, 90, 220]], [[220, 60, 40]])
+    rec.log(
+        "/analysis/field/chosen",
+        rr.Arrows2D(origins=origins, vectors=vec.astype(np.float32), colors=colors),
+    )
+    for name in CHECKS:
+        sel = a.flags[name][:, :, k].numpy().ravel() if name in a.flags else None
+        centers = origins[sel] if sel is not None else origins[:0]
+        rec.log(
+            f"/analysis/field/flags/{name}",
+            rr.Boxes2D(
+                centers=centers,
+                half_sizes=np.tile(half, (len(centers), 1)),
+                colors=FLAG_COLORS[name],
+                labels=[name] * len(centers),
+            ),
+        )
+
+
 def write_analysis_recording(
     path: Path, analysis: GridAnalysis, *, run_id: str, report_md: str
 ) -> None:
-    a, lim = analysis, analysis.limits
+    """Write ``analysis.rrd``: the static maps, then one time step per heading slice."""
+    a = analysis
     x, y, theta = (t.numpy() for t in a.spec.axes())
     gx, gy = np.meshgrid(x / 1000, y / 1000, indexing="ij")
     origins = np.stack((gx.ravel(), gy.ravel()), -1).astype(np.float32)
     length = 0.45 * min(a.spec.dx, a.spec.dy) / 1000
     half = np.array([a.spec.dx, a.spec.dy], dtype=np.float32) / 2000
     share = (a.closing / a.best_closing[..., None].clamp_min(1e-6)).clamp(-1, 1).numpy()
-    with atomic_path(Path(path)) as tmp:
-        rec = rr.RecordingStream(APP_ID, recording_id=recording_id(run_id))
-        rec.save(tmp, default_blueprint=analysis_blueprint())
-        try:
-            rec.send_recording_name(run_id)
-            rec.log(
-                "/analysis/report",
-                rr.TextDocument(report_md, media_type="text/markdown"),
-                static=True,
-            )
-            rec.log("/analysis/field", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-            rec.log(
-                "/analysis/field/set_position",
-                rr.Points2D([[0.0, 0.0]], radii=0.3, colors=(0, 0, 0), labels=["set position"]),
-                static=True,
-            )
-            best = _image(a.best_closing.numpy())
-            rec.log(
-                "/analysis/best_closing",
-                rr.Tensor(
-                    best, dim_names=["y", "x"], value_range=(float(best.min()), float(best.max()))
-                ),
-                static=True,
-            )
-            for k, own in enumerate(theta):
-                rec.set_time(TIMELINE, sequence=k)
-                rec.log(
-                    "/analysis/slice",
-                    rr.TextLog(f"drone heading {math.degrees(own):+.1f} deg relative to the swarm"),
-                )
-                rec.log(
-                    "/analysis/speed",
-                    rr.Tensor(
-                        _image(a.speed[:, :, k].numpy()),
-                        dim_names=["y", "x"],
-                        value_range=(lim.v_min, lim.v_max),
-                    ),
-                )
-                rec.log(
-                    "/analysis/closing_share",
-                    rr.Tensor(
-                        _image(share[:, :, k]), dim_names=["y", "x"], value_range=(-1.0, 1.0)
-                    ),
-                )
-                own_vec = np.tile(
-                    [math.cos(own) * length, math.sin(own) * length], (len(origins), 1)
-                ).astype(np.float32)
-                rec.log(
-                    "/analysis/field/drone",
-                    rr.Arrows2D(origins=origins, vectors=own_vec, colors=(160, 160, 160)),
-                )
-                chosen = a.heading[:, :, k].numpy().ravel()
-                vec = length * np.stack((np.cos(chosen), np.sin(chosen)), -1)
-                colors = np.where((chosen >= 0)[:, None], [[30, 90, 220]], [[220, 60, 40]])
-                rec.log(
-                    "/analysis/field/chosen",
-                    rr.Arrows2D(origins=origins, vectors=vec.astype(np.float32), colors=colors),
-                )
-                for name in CHECKS:
-                    sel = a.flags[name][:, :, k].numpy().ravel() if name in a.flags else None
-                    centers = origins[sel] if sel is not None else origins[:0]
-                    rec.log(
-                        f"/analysis/field/flags/{name}",
-                        rr.Boxes2D(
-                            centers=centers,
-                            half_sizes=np.tile(half, (len(centers), 1)),
-                            colors=FLAG_COLORS[name],
-                            labels=[name] * len(centers),
-                        ),
-                    )
-            rec.flush()
-        finally:
-            rec.disconnect()
+    with open_recording(path, run_id, analysis_blueprint()) as rec:
+        _log_static(rec, a, report_md)
+        for k, own in enumerate(theta):
+            _log_slice(rec, a, k, float(own), share, (origins, length, half))

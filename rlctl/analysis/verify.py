@@ -15,9 +15,9 @@ import math
 
 import torch
 
-from rlctl.analysis.discrete import DiscretePolicy
-from rlctl.controllers.baselines import ControlSpec
-from rlctl.controllers.safeguards import SafeguardSpec, apply_safeguards
+from rlctl.controllers.safeguards import apply_safeguards
+from rlctl.policies.learned import DiscretePolicy
+from rlctl.schema.control import ControlSpec, SafeguardSpec
 from rlctl.sim.physics import FlightLimits, denormalize_action, wrap_angle
 
 OFFSETS = list(itertools.product((-0.499, 0.0, 0.499), repeat=3))
@@ -30,6 +30,7 @@ def verify_grid(
     control: ControlSpec,
     safeguards: SafeguardSpec,
 ) -> dict:
+    """Check every cell's box with the safeguards on; a JSON-ready report."""
     spec = grid.spec
     rel_pos, rel_heading = spec.cells()
     cmd_heading, cmd_speed = denormalize_action(grid.actions, limits)
@@ -62,6 +63,7 @@ def verify_grid(
 
 
 def verification_markdown(report: dict) -> str:
+    """``verification.md``: the report of ``verify_grid`` for a reader."""
     return "\n".join(
         [
             "# Exhaustive verification of the grid with safeguards",

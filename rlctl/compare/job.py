@@ -7,9 +7,11 @@ import csv
 import io
 from pathlib import Path
 
+from rlctl.compare.plots import comparison_figure
+from rlctl.compare.recording import write_compare_recording
 from rlctl.compare.runs import CompareError, discover, environment_mismatch, group_runs
 from rlctl.compare.table import COLUMNS, comparison_rows, markdown
-from rlctl.io import atomic_write_text
+from rlctl.output.atomic import atomic_write_text
 
 
 def _csv(rows: list[dict]) -> str:
@@ -29,9 +31,6 @@ def run_compare(
     recording: bool = True,
 ) -> Path:
     """Write compare.md/csv/png/rrd into ``out`` (default: ``<first path>/compare``)."""
-    from rlctl.compare.plots import comparison_figure
-    from rlctl.compare.recording import write_compare_recording
-
     runs, skipped = discover(paths)
     mismatch = environment_mismatch(runs)
     if mismatch and not allow_mixed_env:
@@ -56,6 +55,7 @@ def run_compare(
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``rlctl compare`` on ``argv`` (the arguments after ``compare``); exits 2 on a bad input."""
     parser = argparse.ArgumentParser(prog="rlctl compare", description=__doc__)
     parser.add_argument("paths", nargs="+", type=Path, help="sweep or run directories")
     parser.add_argument("--out", type=Path, help="output directory (default: FIRST/compare)")

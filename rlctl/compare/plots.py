@@ -4,14 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from rlctl.compare.runs import Run  # noqa: E402
-from rlctl.compare.table import mean_ci  # noqa: E402
-from rlctl.io import atomic_path  # noqa: E402
+from rlctl.compare.runs import Run
+from rlctl.compare.table import mean_ci
+from rlctl.output.figures import plt, save_figure
 
 
 def _curve(run: Run) -> dict[int, float]:
@@ -23,6 +18,11 @@ def _curve(run: Run) -> dict[int, float]:
 
 
 def comparison_figure(path: Path, groups: dict[str, list[Run]], controller: str = "rl") -> None:
+    """Write ``compare.png``: learning curves per group, then a box plot per scenario.
+
+    Curves: periodic eval approach speed (m/s) over frames, mean and 95 % CI across the runs, at
+    the frames all of them logged. Box plots: every episode of ``controller``, all runs pooled.
+    """
     scenarios = sorted({r["scenario"] for runs in groups.values() for x in runs for r in x.metrics})
     fig, axes = plt.subplots(
         1, 1 + len(scenarios), figsize=(5 * (1 + len(scenarios)), 4.2), squeeze=False
@@ -68,6 +68,4 @@ def comparison_figure(path: Path, groups: dict[str, list[Run]], controller: str 
         ax.set_ylabel("approach speed (m/s)")
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)

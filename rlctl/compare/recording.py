@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +18,12 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from rlctl.compare.runs import Run
-from rlctl.io import atomic_path
-from rlctl.record.rerun_log import APP_ID, CONTROLLER_COLORS, log_episode, recording_id
+from rlctl.evaluate.runner import evaluate
+from rlctl.output.recording import NORTH_UP, open_recording
+from rlctl.policies.learned import load_actor
+from rlctl.record.episode import Episode, log_episode
+from rlctl.record.eval_recording import CONTROLLER_COLORS
+from rlctl.schema.train import eval_config_for
 
 
 def _escape(run_id: str) -> str:
@@ -27,27 +32,18 @@ def _escape(run_id: str) -> str:
 
 def _trajectories(run: Run, scenarios: list[str]):
     """(episodes by scenario, training config) of the run's ``rl`` policy, or None."""
-    from dataclasses import replace
-
-    from rlctl.controllers.rl import load_rl_controller
-    from rlctl.evaluate.runner import evaluate
-    from rlctl.train.loop import eval_config
-
     try:
-        _, train_cfg = load_rl_controller(run.path, None)
+        _, train_cfg = load_actor(run.path)
     except Exception:  # an eval run, or a run without a policy file: metrics only
         return None
-    limits = train_cfg.env.limits()
-    ecfg = eval_config(train_cfg, scenarios, ["rl"], episodes=1, record=1)
-    ecfg = replace(ecfg, seed=0)
-    _, recorded = evaluate(ecfg, {"rl": lambda s, seed: load_rl_controller(run.path, limits)[0]})
+    ecfg = eval_config_for(train_cfg, scenarios, ["rl"], episodes=1, record=1)
+    ecfg = replace(ecfg, seed=0, policy=str(run.path))
+    _, recorded = evaluate(ecfg)
     return {scenario: batch for (scenario, _), batch in recorded.items()}, train_cfg
 
 
-def write_compare_recording(path: Path, groups: dict[str, list[Run]], run_id: str) -> None:
-    runs = [(label, r) for label, rs in groups.items() for r in rs]
-    scenarios = sorted({row["scenario"] for _, r in runs for row in r.metrics})
-    bp = rrb.Blueprint(
+def _blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.TimeSeriesView(
@@ -62,52 +58,49 @@ def write_compare_recording(path: Path, groups: dict[str, list[Run]], run_id: st
         ),
         collapse_panels=False,
     )
-    with atomic_path(Path(path)) as tmp:
-        rec = rr.RecordingStream(APP_ID, recording_id=recording_id(run_id))
-        rec.save(tmp, default_blueprint=bp)
-        try:
-            rec.send_recording_name(run_id)
-            rec.log("/runs", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-            for label, run in runs:
-                base = f"/runs/{_escape(run.id)}"
-                color = CONTROLLER_COLORS[list(groups).index(label) % len(CONTROLLER_COLORS)]
-                rec.log(
-                    f"{base}/config",
-                    rr.TextDocument(f"group: {label}\nrun: {run.path}"),
-                    static=True,
+
+
+def _log_learning(rec, base: str, run: Run, label: str, color) -> None:
+    for key in ("eval_approach_speed", "episode_reward"):
+        rows = [r for r in run.train_rows if r.get(key)]
+        if not rows:
+            continue
+        frames = np.array([int(r["frames"]) for r in rows], dtype=np.int64)
+        values = np.array([float(r[key]) for r in rows])
+        rec.log(
+            f"{base}/learning/{key}",
+            rr.SeriesLines(colors=color, names=f"{run.id} ({label})"),
+            static=True,
+        )
+        rec.send_columns(
+            f"{base}/learning/{key}",
+            indexes=[rr.TimeColumn("frames", sequence=frames)],
+            columns=rr.Scalars.columns(scalars=values),
+        )
+
+
+def write_compare_recording(path: Path, groups: dict[str, list[Run]], run_id: str) -> None:
+    """Every run's learning curves and one evaluated episode per scenario, in one file."""
+    runs = [(label, r) for label, rs in groups.items() for r in rs]
+    scenarios = sorted({row["scenario"] for _, r in runs for row in r.metrics})
+    with open_recording(path, run_id, _blueprint()) as rec:
+        rec.log("/runs", NORTH_UP, static=True)
+        for label, run in runs:
+            base = f"/runs/{_escape(run.id)}"
+            color = CONTROLLER_COLORS[list(groups).index(label) % len(CONTROLLER_COLORS)]
+            rec.log(
+                f"{base}/config", rr.TextDocument(f"group: {label}\nrun: {run.path}"), static=True
+            )
+            _log_learning(rec, base, run, label, color)
+            found = _trajectories(run, scenarios) if run.train_rows else None
+            if found is None:
+                continue
+            batches, train_cfg = found
+            for scenario, batch in batches.items():
+                log_episode(
+                    rec,
+                    f"{base}/trajectories/{scenario}/rl/ep0",
+                    Episode(batch.traces, 0, int(batch.lengths[0]), train_cfg.env.dt),
+                    color=color,
+                    label=f"{run.id} {scenario}",
                 )
-                for key in ("eval_approach_speed", "episode_reward"):
-                    rows = [r for r in run.train_rows if r.get(key)]
-                    if not rows:
-                        continue
-                    frames = np.array([int(r["frames"]) for r in rows], dtype=np.int64)
-                    values = np.array([float(r[key]) for r in rows])
-                    rec.log(
-                        f"{base}/learning/{key}",
-                        rr.SeriesLines(colors=color, names=f"{run.id} ({label})"),
-                        static=True,
-                    )
-                    rec.send_columns(
-                        f"{base}/learning/{key}",
-                        indexes=[rr.TimeColumn("frames", sequence=frames)],
-                        columns=rr.Scalars.columns(scalars=values),
-                    )
-                found = _trajectories(run, scenarios) if run.train_rows else None
-                if found is None:
-                    continue
-                batches, train_cfg = found
-                for scenario, batch in batches.items():
-                    log_episode(
-                        rec,
-                        f"{base}/trajectories/{scenario}/rl/ep0",
-                        batch.traces,
-                        0,
-                        int(batch.lengths[0]),
-                        dt=train_cfg.env.dt,
-                        zigzag_threshold_deg=train_cfg.zigzag_threshold,
-                        color=color,
-                        label=f"{run.id} {scenario}",
-                    )
-            rec.flush()
-        finally:
-            rec.disconnect()

@@ -30,6 +30,12 @@ class CompareError(ValueError):
 
 @dataclass
 class Run:
+    """One run directory: its flattened config (``a.b`` keys), metrics and training rows.
+
+    ``id`` is the path relative to the sweep directory (else the directory name). Rows keep the
+    CSV text values; ``train_rows`` (train.csv) is empty for an ``rlctl eval`` run.
+    """
+
     path: Path
     id: str
     config: dict
@@ -38,6 +44,7 @@ class Run:
 
     @property
     def wall_time(self) -> float | None:
+        """Training wall time (s) from train.csv's last row; None without one."""
         if not self.train_rows or not self.train_rows[-1].get("wall_time"):
             return None
         return float(self.train_rows[-1]["wall_time"])
@@ -59,6 +66,10 @@ def _is_run(path: Path) -> bool:
 
 
 def load_run(path: Path, root: Path | None) -> Run:
+    """Read one run directory; ``root`` is the sweep directory its ``id`` is relative to.
+
+    Raises ``CompareError`` when it holds no metrics.csv (a failed or unfinished job).
+    """
     config = _flatten(OmegaConf.to_container(OmegaConf.load(path / ".hydra" / "config.yaml")))
     metrics_file = next(
         (p for p in (path / "eval" / "metrics.csv", path / "metrics.csv") if p.exists()), None
@@ -100,6 +111,7 @@ def discover(paths: list[Path]) -> tuple[list[Run], list[str]]:
 
 
 def differing_keys(runs: list[Run]) -> list[str]:
+    """Config keys whose values differ between runs (last part in ``IGNORED`` aside)."""
     keys = sorted(set().union(*(r.config for r in runs)))
     return [
         k

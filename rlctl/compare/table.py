@@ -10,7 +10,7 @@ import math
 from statistics import mean, stdev
 
 from rlctl.compare.runs import Run
-from rlctl.evaluate.report import _truthy
+from rlctl.evaluate.report import truthy
 
 T_975 = {
     1: 12.706,
@@ -47,6 +47,10 @@ COLUMNS = [
 
 
 def t_quantile(df: int) -> float:
+    """Two-sided 95 % quantile of Student's t with ``df`` >= 1 degrees of freedom.
+
+    Between tabulated values it takes the next larger df (a slightly narrower interval).
+    """
     if df > 30:
         return 1.96
     return T_975[min(k for k in T_975 if k >= df)]
@@ -66,10 +70,10 @@ def run_means(run: Run) -> dict[tuple[str, str], dict]:
         by.setdefault((row["controller"], row["scenario"]), []).append(row)
     out = {}
     for key, rows in by.items():
-        joined = [float(r["time_to_join"]) for r in rows if _truthy(r["success"])]
+        joined = [float(r["time_to_join"]) for r in rows if truthy(r["success"])]
         out[key] = {
             "speed": mean(float(r["approach_speed"]) for r in rows),
-            "violating": sum(not _truthy(r["compliant"]) for r in rows),
+            "violating": sum(not truthy(r["compliant"]) for r in rows),
             "episodes": len(rows),
             "joined": len(joined),
             "worst": max(joined) if len(joined) == len(rows) else None,
@@ -78,6 +82,11 @@ def run_means(run: Run) -> dict[tuple[str, str], dict]:
 
 
 def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
+    """One row per (group, controller, scenario), keyed by ``COLUMNS``; a run is one sample.
+
+    ``ci95`` is None for a single run; ``worst_time_to_join`` (s) is None unless every episode
+    of every run joined; ``mean_wall_time`` (s) averages the group's training runs.
+    """
     rows = []
     for label, runs in groups.items():
         per_run = [run_means(r) for r in runs]
@@ -108,6 +117,8 @@ def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
 
 
 def markdown(rows: list[dict], keys: list[str], skipped: list[str], mismatch: list[str]) -> str:
+    """``compare.md``: the grouping keys, an environment-mismatch warning, the table, the skips."""
+
     def num(v, digits=1):
         return "—" if v is None else f"{v:.{digits}f}"
 

@@ -7,18 +7,9 @@ defaults:
   - env: default
   - control: default
   - safeguards: default
+  - library@hydra: run_dirs
   - _self_
-
-policy: null
-controller: null
-slices: [0.0]
 
 hydra:
   job:
     name: analyze
-    chdir: false
-  run:
-    dir: outputs/analyze/${now:%Y-%m-%d_%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/analyze/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}

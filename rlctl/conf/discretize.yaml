@@ -3,17 +3,9 @@
 defaults:
   - discretize_schema
   - grid_spec@grid: default
+  - library@hydra: run_dirs
   - _self_
-
-policy: null
-out: null
 
 hydra:
   job:
     name: discretize
-    chdir: false
-  run:
-    dir: outputs/discretize/${now:%Y-%m-%d_%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/discretize/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}

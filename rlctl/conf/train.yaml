@@ -1,4 +1,4 @@
-# `rlctl train`: SAC over the batched env; every group maps to one builder.
+# `rlctl train`: SAC or PPO over the batched env; every group maps to one builder.
 defaults:
   - train_schema
   - env: default
@@ -13,29 +13,15 @@ defaults:
   - optim: adam
   - logger: csv
   - train_eval@eval: default
-  - scenario@scenario.train: train
-  - scenario@scenario.catch_up: catch_up
-  - scenario@scenario.close_up: close_up
-  - scenario@scenario.spawn_ahead: spawn_ahead
-  - scenario@scenario.full_trajectory: full_trajectory
-  - scenario@scenario.out_of_domain: out_of_domain
+  - library@_global_: scenarios
+  - library@hydra: run_dirs
   - _self_
   - optional experiment: null
   - optional hparams_search: null
 
-seed: 0
-checkpoint_interval: 20000
-resume: null
-
 hydra:
   job:
     name: train
-    chdir: false
-  run:
-    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/train/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
   callbacks:
     sweep_report:
-      _target_: rlctl.sweep.SweepReport
+      _target_: rlctl.apps.sweep.SweepReport

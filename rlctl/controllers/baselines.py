@@ -2,34 +2,21 @@
 
 Each is an ``nn.Module`` on physical keys of the env (swarm frame) that returns the
 normalized action in [-1, 1]^2, so it is interchangeable with a trained actor and usable as
-a TorchRL collector policy once wrapped in a ``TensorDictModule`` (see ``registry``).
+a TorchRL collector policy once wrapped in a ``TensorDictModule`` (``rlctl.policies.registry``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import torch
 from torch import nn
 
+from rlctl.schema.control import ControlSpec
 from rlctl.sim.physics import FlightLimits, compliant_cone, normalize_command
 
 CONTROLLER_KEYS = ["rel_pos", "rel_heading", "speed", "set_velocity"]
-
-
-@dataclass
-class ControlSpec:
-    """Parameters of the hand-written controllers (YAML group ``control``)."""
-
-    gain: float = 0.01
-    """PROPORTIONAL gain gamma (1/s): desired velocity = v_set + gamma * (set - drone)."""
-    cone_margin: float = 10.0
-    """PROPORTIONAL never commands |heading| > 90 - cone_margin degrees from the swarm's."""
-    pursuit_lookahead: float = 10.0
-    """PURSUIT aims this many seconds ahead of the set position along its velocity (s)."""
-    pursuit_gain: float = 0.02
-    """PURSUIT speed = v_swarm - pursuit_gain * along-track offset (1/s)."""
+"""The env keys every controller reads (swarm frame, physical units)."""
 
 
 def proportional_command(
@@ -53,6 +40,8 @@ def proportional_command(
 
 
 class Proportional(nn.Module):
+    """``proportional_command`` as a controller module (normalized action out)."""
+
     def __init__(self, limits: FlightLimits, control: ControlSpec):
         super().__init__()
         self.limits, self.control = limits, control

@@ -14,25 +14,18 @@ single-drone catch-ups, approximate in turns.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import torch
 from torch import nn
 
-from rlctl.controllers.baselines import ControlSpec, proportional_command
+from rlctl.controllers.baselines import proportional_command
+from rlctl.schema.control import ControlSpec, OptimalSpec
 from rlctl.sim.physics import integrate, normalize_command
 
 
-@dataclass
-class OptimalSpec:
-    candidates: int = 32
-    horizon: int = 30
-    """Control steps looked ahead."""
-    max_heading: float = 89.5
-    """Largest |heading| relative to the swarm a plan may command (deg)."""
-
-
 class Optimal(nn.Module):
+    """The MPC reference; ``end_distance`` is the scenario's join distance (m)."""
+
     def __init__(self, limits, control: ControlSpec, end_distance: float, spec=None, seed=0):
         super().__init__()
         self.limits, self.control, self.spec = limits, control, spec or OptimalSpec()
@@ -55,6 +48,11 @@ class Optimal(nn.Module):
 
     @torch.no_grad()
     def forward(self, rel_pos, rel_heading, speed, set_velocity):
+        """Normalized first command of each env's best plan; inputs ``[N]`` / ``[N, 2]``.
+
+        Stateful: the best plan seeds the next call while the batch size stays ``N``, so build one
+        module per batch of episodes (the registry does).
+        """
         n, lim = rel_pos.shape[0], self.limits
         headings, speeds = self._plans(n)
         if self.previous is not None and self.previous[0].shape[0] == n:

@@ -3,7 +3,8 @@
 The paper's two rules, plus one of ours that the guarantee needs:
 
 - **direction**: when the drone's heading or the command leaves the compliant cone
-  (|heading| <= 90 deg - margin), PROPORTIONAL overrides until both are back inside;
+  (|heading| <= 90 deg - ``control.cone_margin``), PROPORTIONAL overrides until both are
+  back inside;
 - **speed**: minimum speed when the drone is ahead of its set position, maximum when it is
   behind, PROPORTIONAL's speed inside a band of ``speed_band`` metres around it (a pure
   bang-bang speed could never match the swarm's speed, which joining requires);
@@ -19,12 +20,13 @@ the controller wrapper and the env transform.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 
-from rlctl.controllers.baselines import ControlSpec, proportional_command
+from rlctl.controllers.baselines import proportional_command
+from rlctl.schema.control import ControlSpec, SafeguardSpec
 from rlctl.sim.physics import (
     FlightLimits,
     closing_speed,
@@ -36,23 +38,7 @@ from rlctl.sim.physics import (
 )
 
 SAFEGUARD_FLAGS = ["safeguard_direction", "safeguard_speed", "safeguard_convergence"]
-
-
-@dataclass
-class SafeguardSpec:
-    """YAML group ``safeguards``."""
-
-    direction: bool = True
-    speed: bool = True
-    convergence: bool = True
-    margin: float = 10.0
-    """Direction safeguard cone margin (degrees): acts beyond 90 - margin."""
-    speed_band: float = 500.0
-    """Half-width of the along-track band where PROPORTIONAL sets the speed (m)."""
-    handoff_distance: float = 1500.0
-    """PROPORTIONAL flies the final approach inside this distance (m)."""
-    progress_ratio: float = 0.5
-    """Minimum closing speed of a command, as a fraction of PROPORTIONAL's."""
+"""Keys of the per-step flags: which rule changed the command."""
 
 
 def apply_safeguards(
@@ -77,7 +63,7 @@ def apply_safeguards(
         speed_flag = (banded - speed).abs() > 1e-3
         speed = banded
     if spec.direction:
-        cone = compliant_cone(math.radians(spec.margin)) + 1e-3
+        cone = compliant_cone(math.radians(control.cone_margin)) + 1e-3
         direction_flag = (rel_heading.abs() > cone) | (heading.abs() > cone)
     if spec.convergence:
         closing = closing_speed(rel_pos, relative_velocity(heading, speed, limits.swarm_speed))
@@ -101,6 +87,7 @@ class Safeguarded(nn.Module):
         self.limits, self.control, self.spec = limits, control, spec
 
     def forward(self, action, rel_pos, rel_heading, set_velocity):
+        """(normalized safe action, then the flags in ``SAFEGUARD_FLAGS`` order)."""
         cmd_heading, cmd_speed = denormalize_action(action, self.limits)
         heading, speed, flags = apply_safeguards(
             rel_pos,
@@ -113,3 +100,19 @@ class Safeguarded(nn.Module):
             self.spec,
         )
         return (normalize_command(heading, speed, self.limits), *flags)
+
+
+def safeguard_module(
+    limits: FlightLimits, control: ControlSpec, spec: SafeguardSpec
+) -> TensorDictModule:
+    """``Safeguarded`` on TensorDict keys: rewrites ``action`` and writes the flags."""
+    return TensorDictModule(
+        Safeguarded(limits, control, spec),
+        in_keys=["action", "rel_pos", "rel_heading", "set_velocity"],
+        out_keys=["action", *SAFEGUARD_FLAGS],
+    )
+
+
+def with_safeguards(policy, limits, control, spec) -> TensorDictSequential:
+    """Wrap any TensorDict policy that writes ``action`` in the safeguards."""
+    return TensorDictSequential(policy, safeguard_module(limits, control, spec))

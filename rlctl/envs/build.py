@@ -4,9 +4,6 @@ from __future__ import annotations
 
 from torchrl.envs import ActionScaling, Compose, TransformedEnv
 
-from rlctl.config import EnvSpec, RewardSpec
-from rlctl.controllers.baselines import ControlSpec
-from rlctl.controllers.safeguards import SafeguardSpec
 from rlctl.envs.formation import DroneFormationEnv
 from rlctl.envs.transforms import (
     FormationObservation,
@@ -14,6 +11,8 @@ from rlctl.envs.transforms import (
     HeadingOnlyAction,
     SafeguardTransform,
 )
+from rlctl.schema.control import ControlSpec, SafeguardSpec
+from rlctl.schema.env import EnvSpec, RewardSpec
 from rlctl.sim.scenario import ScenarioSpec
 
 
@@ -21,7 +20,7 @@ def make_env(
     env: EnvSpec,
     scenario: ScenarioSpec,
     *,
-    num_envs: int | None = None,
+    num_envs: int,
     seed: int = 0,
     reward: RewardSpec | None = None,
     safeguards: SafeguardSpec | None = None,
@@ -36,7 +35,7 @@ def make_env(
     limits = env.limits()
     reward = reward or RewardSpec()
     base = DroneFormationEnv(
-        limits, scenario, num_envs or env.num_envs, env.max_steps, seed, compile_step=env.compile
+        limits, scenario, num_envs, env.max_steps, seed, compile_step=env.compile
     )
     transforms = []
     if safeguards is not None:

@@ -1,8 +1,8 @@
 """Gymnasium face of the formation env: one drone, numpy in and out, same torch core.
 
-Registered as ``rlctl/DroneFormation-v0``::
+Registered as ``rlctl/DroneFormation-v0`` when this module is imported::
 
-    env = gymnasium.make("rlctl/DroneFormation-v0", scenario="catch_up", env={"dt": 0.5})
+    env = gymnasium.make("rlctl.envs.gym_env:rlctl/DroneFormation-v0", scenario="catch_up")
 
 Inside it is ``make_env(...)`` with a batch of one, so the observation ([-1, 1]^5), the
 action ([-1, 1]^2, or ^1 with ``heading_only``), the reward and the episode ends are exactly
@@ -22,9 +22,11 @@ from gymnasium import spaces
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from rlctl.config import ConfigError, EnvSpec, RewardSpec, validate_env, validate_scenario
-from rlctl.controllers.safeguards import SAFEGUARD_FLAGS, SafeguardSpec
+from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
+from rlctl.schema.checks import ConfigError
+from rlctl.schema.control import SafeguardSpec
+from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenario
 from rlctl.sim.scenario import ScenarioSpec
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "conf" / "scenario"
@@ -57,8 +59,8 @@ def load_scenario(name: str) -> ScenarioSpec:
 class DroneFormationGymEnv(gymnasium.Env):
     """A single drone joining its formation; see the module docstring.
 
-    ``env`` / ``reward`` override fields of ``EnvSpec`` / ``RewardSpec`` (``num_envs`` is
-    always 1). ``heading_only`` exposes a heading action and puts the safeguards on the action
+    ``env`` / ``reward`` override fields of ``EnvSpec`` / ``RewardSpec`` (a batch of one).
+    ``heading_only`` exposes a heading action and puts the safeguards on the action
     path (the speed then comes from the speed safeguard). Actions are clipped to the action
     space. ``reset(seed=s)`` reseeds the torch generator, so a seed fixes the episode.
     """
@@ -76,9 +78,7 @@ class DroneFormationGymEnv(gymnasium.Env):
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None")
         self.render_mode = render_mode
-        env_spec: EnvSpec = _structured(EnvSpec, "env", {"num_envs": 1, **(env or {})})
-        if env_spec.num_envs != 1:
-            raise ConfigError(f"env.num_envs={env_spec.num_envs!r} is invalid: allowed 1")
+        env_spec: EnvSpec = _structured(EnvSpec, "env", env)
         validate_env(env_spec)
         sc = load_scenario(scenario)
         validate_scenario(f"scenario.{scenario}", sc, env_spec)
@@ -95,6 +95,10 @@ class DroneFormationGymEnv(gymnasium.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (1 if heading_only else 2,), np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Gymnasium ``reset``: (observation, info).
+
+        ``info`` holds ``distance`` (m, to the set position), ``violation`` and any safeguard flags.
+        """
         super().reset(seed=seed)
         if seed is None and self._td is None:
             # Unseeded first reset: draw from Gymnasium's entropy-seeded np_random, so that
@@ -106,6 +110,11 @@ class DroneFormationGymEnv(gymnasium.Env):
         return self._obs(), self._info()
 
     def step(self, action):
+        """Gymnasium ``step``: (observation, reward, terminated, truncated, info).
+
+        ``action`` is clipped to the action space; ``terminated`` means the drone joined, and
+        ``truncated`` the time limit or ``max_distance``. ``info`` is as in ``reset``.
+        """
         if self._td is None:
             raise RuntimeError("call reset() before step()")
         action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
@@ -131,3 +140,10 @@ class DroneFormationGymEnv(gymnasium.Env):
             if key in td:
                 info[key] = bool(td[key])
         return info
+
+
+ENV_ID = "rlctl/DroneFormation-v0"
+# Gymnasium's convention: the module that defines an env registers it, so that
+# ``gymnasium.make("rlctl.envs.gym_env:rlctl/DroneFormation-v0")`` imports and finds it.
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID, entry_point="rlctl.envs.gym_env:DroneFormationGymEnv")

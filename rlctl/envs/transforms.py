@@ -16,33 +16,11 @@ from tensordict import TensorDictBase
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
-from rlctl.controllers.baselines import ControlSpec
-from rlctl.controllers.safeguards import SAFEGUARD_FLAGS, SafeguardSpec, apply_safeguards
+from rlctl.controllers.learned import pad_heading_only
+from rlctl.controllers.safeguards import SAFEGUARD_FLAGS, apply_safeguards
+from rlctl.schema.control import ControlSpec, SafeguardSpec
+from rlctl.sim.observation import OBSERVATION_SIZE, formation_observation, squash_distance
 from rlctl.sim.physics import FlightLimits
-
-
-def squash_distance(distance: torch.Tensor, scale: float) -> torch.Tensor:
-    """Increasing bijection [0, inf) -> [0, 1): d / (d + scale)."""
-    return distance / (distance + scale)
-
-
-def formation_observation(
-    rel_pos: torch.Tensor, rel_heading: torch.Tensor, distance_scale: float
-) -> torch.Tensor:
-    """The 5 observation values, all in [-1, 1].
-
-    (0, 1) unit vector from the drone to its set position, in the drone frame (x forward);
-    (2) squashed distance; (3, 4) cos/sin of the swarm heading relative to the drone's.
-    ``rel_pos`` is drone minus set position in the swarm frame, ``rel_heading`` the drone
-    heading minus the swarm heading.
-    """
-    c, s = torch.cos(rel_heading), torch.sin(rel_heading)
-    px, py = rel_pos[..., 0], rel_pos[..., 1]
-    distance = torch.hypot(px, py)
-    inv = -1.0 / distance.clamp_min(1.0)  # the vector to the set point is -rel_pos
-    # rotate(-rel_pos, -rel_heading) / distance, written out
-    ahead, left = (c * px + s * py) * inv, (c * py - s * px) * inv
-    return torch.stack((ahead, left, squash_distance(distance, distance_scale), c, -s), dim=-1)
 
 
 class FormationObservation(Transform):
@@ -65,7 +43,8 @@ class FormationObservation(Transform):
         return self._call(tensordict_reset)
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        shape = (*observation_spec.shape, 5)
+        """Declare ``out_key``: the observation in [-1, 1], ``OBSERVATION_SIZE`` values."""
+        shape = (*observation_spec.shape, OBSERVATION_SIZE)
         observation_spec[self.out_keys[0]] = Bounded(low=-1.0, high=1.0, shape=shape)
         return observation_spec
 
@@ -116,9 +95,10 @@ class HeadingOnlyAction(Transform):
         super().__init__(in_keys_inv=["action"], out_keys_inv=["action"])
 
     def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:
-        return torch.cat((action, torch.zeros_like(action)), dim=-1)
+        return pad_heading_only(action)
 
     def transform_action_spec(self, action_spec: Composite) -> Composite:
+        """The action the policy sees: [-1, 1]^1, the heading only."""
         leaf = action_spec["action"]
         shape = (*leaf.shape[:-1], 1)
         action_spec["action"] = Bounded(low=-1.0, high=1.0, shape=shape, dtype=leaf.dtype)
@@ -129,13 +109,14 @@ class SafeguardTransform(Transform):
     """Apply the safeguards to the physical action; report which rules acted.
 
     Place it next to the base env (before ``ActionScaling`` in the list) so it sees the
-    physical command. The flags of step t appear in the observation of step t + 1.
+    physical command. The flags of step t appear in the observation of step t + 1. The
+    transform holds no state: the flags ride in the inverse-transformed tensordict, which
+    TorchRL hands to ``_step`` together with the base env's output.
     """
 
     def __init__(self, limits: FlightLimits, control: ControlSpec, spec: SafeguardSpec):
         super().__init__(in_keys_inv=["action"], out_keys_inv=["action"])
         self.limits, self.control, self.spec = limits, control, spec
-        self._flags: tuple[torch.Tensor, ...] | None = None
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action")
@@ -149,12 +130,13 @@ class SafeguardTransform(Transform):
             self.control,
             self.spec,
         )
-        self._flags = flags
+        for key, flag in zip(SAFEGUARD_FLAGS, flags, strict=True):
+            tensordict.set(key, flag)
         return tensordict.set("action", torch.stack((heading, speed), dim=-1))
 
     def _step(self, tensordict, next_tensordict):
-        for key, flag in zip(SAFEGUARD_FLAGS, self._flags, strict=True):
-            next_tensordict.set(key, flag)
+        for key in SAFEGUARD_FLAGS:
+            next_tensordict.set(key, tensordict.get(key))
         return next_tensordict
 
     def _reset(self, tensordict, tensordict_reset):
@@ -164,6 +146,7 @@ class SafeguardTransform(Transform):
         return tensordict_reset
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        """Declare the ``SAFEGUARD_FLAGS``: one bool per env and step."""
         for key in SAFEGUARD_FLAGS:
             observation_spec[key] = Unbounded(shape=observation_spec.shape, dtype=torch.bool)
         return observation_spec

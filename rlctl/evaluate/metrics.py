@@ -44,25 +44,35 @@ class EpisodeTracker:
         side = torch.where(rel_heading > self.threshold, 1.0, previous)
         return torch.where(rel_heading < -self.threshold, -1.0, side)
 
-    def update(self, next_td, out_of_grid: torch.Tensor | None = None) -> None:
-        """``out_of_grid``: the grid controller's clamp flags for the step (counted)."""
+    def update(self, next_td, out_of_grid: torch.Tensor | None = None) -> torch.Tensor:
+        """Take one step; returns where a zigzag ends at this step (the recordings mark it).
+
+        ``out_of_grid``: the grid controller's clamp flags for the step (counted).
+        """
         a = self.active
         if out_of_grid is not None:
             self.out_of_grid += a & out_of_grid.reshape(a.shape)
         self.steps += a
         self.violations += a & next_td["violation"].squeeze(-1)
         side = self._side(next_td["rel_heading"], self.side)
-        self.zigzags += a & (side != self.side) & (self.side != 0)
+        zigzag = a & (side != self.side) & (self.side != 0)
+        self.zigzags += zigzag
         self.side = torch.where(a, side, self.side)
         self.final_distance = torch.where(a, next_td["distance"], self.final_distance)
         self.success |= a & next_td["terminated"].squeeze(-1)
         self.active = a & ~next_td["done"].squeeze(-1)
+        return zigzag
 
     @property
     def all_done(self) -> bool:
         return not bool(self.active.any())
 
     def results(self) -> dict[str, torch.Tensor]:
+        """Per-episode metrics ``[N]`` by ``METRIC_COLUMNS``; final once ``all_done``.
+
+        ``approach_speed`` is (initial - final distance) / duration (m/s); ``time_to_join`` (s) is
+        NaN for an episode that did not join.
+        """
         duration = self.steps.double() * self.dt
         return {
             "approach_speed": (self.d0.double() - self.final_distance.double())

@@ -10,12 +10,13 @@ from collections import defaultdict
 from pathlib import Path
 
 from rlctl.evaluate.metrics import METRIC_COLUMNS
-from rlctl.io import atomic_write_text
+from rlctl.output.atomic import atomic_write_text
 
 CSV_COLUMNS = ["scenario", "controller", "episode", "seed", *METRIC_COLUMNS]
 
 
 def write_metrics_csv(path: Path, rows: list[dict]) -> None:
+    """``metrics.csv``, ``CSV_COLUMNS`` only: NaN as empty, bools as 0/1, floats to 6 digits."""
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
     writer.writeheader()
@@ -31,6 +32,7 @@ def _fmt(value):
 
 
 def read_metrics_csv(path: Path) -> list[dict]:
+    """The rows of a metrics.csv; every value is text (test booleans with ``truthy``)."""
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
 
@@ -46,8 +48,8 @@ def summarize(rows: list[dict]) -> dict:
         for controller, episodes in by_controller.items():
             n = len(episodes)
             speeds = [float(r["approach_speed"]) for r in episodes]
-            joined = [float(r["time_to_join"]) for r in episodes if _truthy(r["success"])]
-            violating = sum(not _truthy(r["compliant"]) for r in episodes)
+            joined = [float(r["time_to_join"]) for r in episodes if truthy(r["success"])]
+            violating = sum(not truthy(r["compliant"]) for r in episodes)
             summary[scenario][controller] = {
                 "episodes": n,
                 "mean_approach_speed": sum(speeds) / n,
@@ -62,11 +64,13 @@ def summarize(rows: list[dict]) -> dict:
     return summary
 
 
-def _truthy(value) -> bool:
+def truthy(value) -> bool:
+    """A boolean from a row: a Python bool, or its text as read back from metrics.csv."""
     return value in (True, 1, "1", "True", "true")
 
 
 def write_summary(run_dir: Path, summary: dict) -> str:
+    """Write ``summary.json`` and ``summary.md`` into ``run_dir``; returns the markdown."""
     atomic_write_text(run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     text = summary_markdown(summary)
     atomic_write_text(run_dir / "summary.md", text)

@@ -9,11 +9,11 @@ from dataclasses import dataclass
 import torch
 from tqdm import tqdm
 
-from rlctl.config import EvalConfig
-from rlctl.controllers.registry import make_controller
 from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
 from rlctl.evaluate.metrics import METRIC_COLUMNS, EpisodeTracker
+from rlctl.policies.registry import ControllerContext, Controllers
+from rlctl.schema.eval import EvalConfig
 
 TRACE_KEYS = [
     "drone_pos",
@@ -29,6 +29,7 @@ TRACE_KEYS = [
 ]
 
 PolicyFactory = Callable[[str, int], torch.nn.Module]
+"""``(scenario name, batch seed) -> policy``."""
 
 
 @dataclass
@@ -47,39 +48,46 @@ def stable_seed(*parts) -> int:
 
 @torch.no_grad()
 def run_episodes(env, policy, *, zigzag_threshold: float, record: int = 0) -> EpisodeBatch:
-    """Run every episode of the batched ``env`` to its end (no auto-reset)."""
+    """Run every episode of the batched ``env`` to its end (no auto-reset).
+
+    The traces of the first ``record`` episodes hold row t = the state at step t and what
+    the policy wrote there (safeguard flags, zone), plus ``zigzag``: a zigzag ends at row t.
+    """
     td = env.reset()
     tracker = EpisodeTracker(td, env.base_env.limits.dt, zigzag_threshold)
     record = min(record, td.batch_size[0])
-    frames = [] if record else None
+    frames, zigzags = [], [torch.zeros(record, dtype=torch.bool)]
     keys = TRACE_KEYS + SAFEGUARD_FLAGS + ["zone"]
     for _ in range(env.base_env.max_steps):
         td = policy(td)
-        if frames is not None:
+        if record:
             frames.append({k: td[k][:record].clone() for k in keys if k in td})
         td = env.step(td)
-        tracker.update(td["next"], td.get("grid_clamped", None))
+        zigzags.append(tracker.update(td["next"], td.get("grid_clamped", None))[:record])
         if tracker.all_done:
             break
         td = td["next"]
     traces = {}
-    if frames is not None:
+    if record:
         last = {k: td["next"][k][:record] for k in TRACE_KEYS}
         frames.append({**frames[-1], **last})
         traces = {k: torch.stack([f[k] for f in frames]) for k in frames[0]}
+        traces["zigzag"] = torch.stack(zigzags)
     lengths = tracker.steps[:record].clone()
     return EpisodeBatch(tracker.results(), traces, lengths)
 
 
 def evaluate(
-    cfg: EvalConfig, policies: dict[str, PolicyFactory] | None = None
+    cfg: EvalConfig, overrides: dict[str, PolicyFactory] | None = None
 ) -> tuple[list[dict], dict[tuple[str, str], EpisodeBatch]]:
     """All ``cfg.scenarios`` x ``cfg.controllers``: metric rows and recorded episodes.
 
-    ``policies`` maps extra controller names (e.g. a trained ``rl``) to factories
-    ``(scenario, seed) -> policy``; the built-in controllers come from the registry.
+    Controllers come from the registry; ``overrides`` maps a name to a factory
+    ``(scenario name, seed) -> policy`` instead (the trainer's live actor as ``rl``).
     """
-    policies = policies or {}
+    overrides = overrides or {}
+    registry_names = [c for c in cfg.controllers if c not in overrides]
+    controllers = Controllers(ControllerContext.from_eval(cfg), registry_names)
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
     pairs = [(s, c) for s in cfg.scenarios for c in cfg.controllers]
@@ -87,22 +95,18 @@ def evaluate(
     for scenario_name, controller in bar:
         bar.set_postfix_str(f"{scenario_name} / {controller}")
         scenario = cfg.scenario[scenario_name]
-        batches = []
-        for start in range(0, cfg.episodes, cfg.env.num_envs):
-            n = min(cfg.env.num_envs, cfg.episodes - start)
+        for start in range(0, cfg.episodes, cfg.batch_size):
+            n = min(cfg.batch_size, cfg.episodes - start)
             env = make_env(
                 cfg.env, scenario, num_envs=n, seed=stable_seed(cfg.seed, scenario_name, start)
             )
-            policy_seed = stable_seed(cfg.seed, scenario_name, controller, start)
-            if controller in policies:
-                policy = policies[controller](scenario_name, policy_seed)
+            seed = stable_seed(cfg.seed, scenario_name, controller, start)
+            if controller in overrides:
+                policy = overrides[controller](scenario_name, seed)
             else:
-                policy = make_controller(
-                    controller, env.base_env.limits, cfg.control, cfg.safeguards, policy_seed
-                )
+                policy = controllers.make(controller, scenario, seed)
             record = cfg.record.episodes if start == 0 else 0
             batch = run_episodes(env, policy, zigzag_threshold=cfg.zigzag_threshold, record=record)
-            batches.append(batch)
             if start == 0:
                 recorded[(scenario_name, controller)] = batch
             for i in range(n):

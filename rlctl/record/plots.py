@@ -1,15 +1,14 @@
-"""Report figures (matplotlib, headless)."""
+"""Report figures: approach-speed box plots, the learning curve, the allocation map."""
 
 from __future__ import annotations
 
+import csv
+import math
 from pathlib import Path
 
-import matplotlib
+from rlctl.output.figures import plt, save_figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from rlctl.io import atomic_path  # noqa: E402
+ZONE_COLOURS = {"rl": "tab:blue", "proportional": "tab:green", "pursuit": "tab:orange"}
 
 
 def approach_speed_boxplot(path: Path, rows: list[dict]) -> None:
@@ -34,15 +33,11 @@ def approach_speed_boxplot(path: Path, rows: list[dict]) -> None:
         ax.grid(axis="y", alpha=0.3)
     axes[0][0].set_ylabel("approach speed (m/s)")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def learning_curve(path: Path, train_csv: Path) -> None:
     """Episode reward and periodic eval approach speed against frames."""
-    import csv
-
     with open(train_csv, newline="") as f:
         rows = list(csv.DictReader(f))
     fig, (ax_r, ax_e) = plt.subplots(1, 2, figsize=(10, 3.6))
@@ -63,25 +58,20 @@ def learning_curve(path: Path, train_csv: Path) -> None:
     for ax in (ax_r, ax_e):
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
-def allocation_map(path: Path, supervisor) -> None:
-    """The supervisor's zones in the drone-minus-set-position plane, coloured by controller."""
-    from rlctl.controllers.supervisor import drawing_radius, zone_polygon
-
-    colours = {"rl": "tab:blue", "proportional": "tab:green", "pursuit": "tab:orange"}
-    r_max = drawing_radius(supervisor)
+def allocation_map(path: Path, zones: list[tuple[str, str, list]], name: str) -> None:
+    """Zones ``(name, controller, outline in m)`` in the drone-minus-set-position plane."""
+    r_max = max(math.hypot(x, y) for _, _, outline in zones for x, y in outline)
     fig, ax = plt.subplots(figsize=(6, 6))
-    for zone in supervisor.zones:
-        xy = [(x / 1000, y / 1000) for x, y in zone_polygon(zone, r_max)]
+    for zone_name, controller, outline in zones:
+        xy = [(x / 1000, y / 1000) for x, y in outline]
         ax.fill(
             *zip(*xy, strict=True),
-            color=colours.get(zone.controller, "0.6"),
+            color=ZONE_COLOURS.get(controller, "0.6"),
             alpha=0.35,
-            label=f"{zone.name}: {zone.controller}",
+            label=f"{zone_name}: {controller}",
         )
     ax.plot([0], [0], "k*", markersize=12, label="set position")
     ax.annotate(
@@ -93,10 +83,8 @@ def allocation_map(path: Path, supervisor) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x: drone - set position, along the swarm (km)")
     ax.set_ylabel("y (km)")
-    ax.set_title(f"allocation map '{supervisor.name}'")
+    ax.set_title(f"allocation map '{name}'")
     ax.legend(fontsize=8, loc="upper left")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)

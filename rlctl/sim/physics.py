@@ -16,9 +16,13 @@ from dataclasses import dataclass
 import torch
 
 
-@dataclass(frozen=True)
+@dataclass
 class FlightLimits:
-    """Physical parameters shared by the simulator and every controller."""
+    """Physical parameters shared by the simulator and every controller.
+
+    The YAML group ``env`` (``rlctl.schema.env.EnvSpec``) extends this class, so each limit
+    and its default is stated here only.
+    """
 
     swarm_speed: float = 140.0
     v_min: float = 70.0

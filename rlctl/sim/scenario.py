@@ -57,6 +57,10 @@ class InitialState:
 def sample_initial_state(
     spec: ScenarioSpec, limits: FlightLimits, n: int, gen: torch.Generator
 ) -> InitialState:
+    """Draw ``n`` initial states of ``spec`` from ``gen`` (world frame: m, rad, m/s).
+
+    The swarm heading is uniform; the spawn offset is drawn in the swarm frame, side at random.
+    """
     swarm_heading = _uniform(-math.pi, math.pi, (n,), gen)
     offset = _uniform(-spec.offset_max, spec.offset_max, (n, 2), gen)
     along = _uniform(*spec.along, (n,), gen)

@@ -14,14 +14,15 @@ from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from rlctl.train.builders import ACTIVATION
-from rlctl.train.schema import TrainConfig
+from rlctl.policies.networks import ACTIVATION
+from rlctl.schema.train import TrainConfig
 
 PPO_METRICS = ["loss_objective", "loss_critic", "loss_entropy", "entropy"]
 MAX_GRAD_NORM = 1.0
 
 
 def make_critic(cfg: TrainConfig, env) -> ValueOperator:
+    """The state-value network, the actor's hidden sizes."""
     net = MLP(
         in_features=env.observation_spec["observation"].shape[-1],
         out_features=1,
@@ -32,9 +33,11 @@ def make_critic(cfg: TrainConfig, env) -> ValueOperator:
 
 
 class PpoAlgorithm:
+    """GAE over each batch, then ``ppo_epochs`` passes of shuffled minibatches."""
+
     metric_keys = PPO_METRICS
-    buffer = None
     init_random_frames = 0
+    """On-policy: the policy acts from the first frame."""
 
     def __init__(self, cfg: TrainConfig, env, actor):
         self.cfg = cfg
@@ -59,6 +62,10 @@ class PpoAlgorithm:
         )
 
     def update(self, data, frames: int) -> tuple[int, dict[str, float]]:
+        """GAE on ``data``, then the epochs of minibatch steps; (updates, mean metrics).
+
+        ``frames`` does not matter: on-policy, every batch is learnt from.
+        """
         with torch.no_grad():
             self.advantage(data)
         self.minibatches.empty()

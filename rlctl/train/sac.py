@@ -1,46 +1,96 @@
-"""SAC (torchrl ``SACLoss`` + ``SoftUpdate``) over a replay buffer, fixed update-to-data ratio."""
+"""SAC (TorchRL ``SACLoss`` + ``SoftUpdate``) over a replay buffer, fixed update-to-data ratio."""
 
 from __future__ import annotations
 
-from rlctl.train.builders import (
-    STORED_KEYS,
-    make_qvalue,
-    make_replay_buffer,
-    make_sac_loss,
-    make_sac_optimizers,
-)
-from rlctl.train.schema import TrainConfig
+import torch
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.objectives import SACLoss, SoftUpdate
+
+from rlctl.schema.train import TrainConfig
+from rlctl.train.builders import make_qvalue
 
 SAC_METRICS = ["loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy"]
+STORED_KEYS = [
+    "observation",
+    "action",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+]
+"""What the replay buffer keeps of each transition: all ``SACLoss`` reads."""
+
+
+def make_sac_loss(cfg: TrainConfig, actor, qvalue, env) -> tuple[SACLoss, SoftUpdate]:
+    """``SACLoss`` with two delayed Q-networks, and its Polyak ``SoftUpdate``."""
+    loss = SACLoss(
+        actor_network=actor,
+        qvalue_network=qvalue,
+        num_qvalue_nets=2,
+        alpha_init=cfg.algo.alpha_init,
+        target_entropy="auto" if cfg.algo.target_entropy is None else cfg.algo.target_entropy,
+        delay_qvalue=True,
+        action_spec=env.action_spec[0],
+    )
+    loss.make_value_estimator(gamma=cfg.algo.gamma)
+    return loss, SoftUpdate(loss, tau=cfg.algo.tau)
+
+
+def make_sac_optimizers(cfg: TrainConfig, loss: SACLoss) -> dict[str, torch.optim.Optimizer]:
+    """One Adam each for the actor, the critics and the temperature."""
+
+    def adam(params):
+        return torch.optim.Adam(params, lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
+
+    return {
+        "actor": adam(loss.actor_network_params.flatten_keys().values()),
+        "critic": adam(loss.qvalue_network_params.flatten_keys().values()),
+        "alpha": torch.optim.Adam([loss.log_alpha], lr=cfg.optim.lr),
+    }
 
 
 class SacAlgorithm:
+    """Store each batch; once past the random frames, ``utd_ratio`` x its size updates."""
+
     metric_keys = SAC_METRICS
-    buffer_keys = STORED_KEYS
 
     def __init__(self, cfg: TrainConfig, env, actor):
         self.cfg = cfg
         self.loss, self.target = make_sac_loss(cfg, actor, make_qvalue(cfg, env), env)
         self.optims = make_sac_optimizers(cfg, self.loss)
-        self.buffer = make_replay_buffer(cfg)
+        self.buffer = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg.replay_buffer.size), batch_size=cfg.algo.batch_size
+        )
         self.init_random_frames = cfg.collector.init_random_frames
 
-    def update(self, data, frames: int) -> tuple[int, dict[str, float]]:
-        """Store the batch; once past the random frames, ``utd_ratio`` x its size updates."""
+    def store(self, data) -> None:
+        """Add a batch's transitions to the replay buffer (``STORED_KEYS`` only)."""
         self.buffer.extend(data.reshape(-1).select(*STORED_KEYS))
+
+    def update_step(self, batch) -> dict[str, torch.Tensor]:
+        """One gradient step of actor, critics and temperature on ``batch``, then Polyak."""
+        out = self.loss(batch)
+        total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+        for opt in self.optims.values():
+            opt.zero_grad()
+        total.backward()
+        for opt in self.optims.values():
+            opt.step()
+        self.target.step()
+        return {k: out[k] for k in SAC_METRICS}
+
+    def update(self, data, frames: int) -> tuple[int, dict[str, float]]:
+        """Store ``data``; past ``init_random_frames``, ``utd_ratio`` x its size updates.
+
+        Returns (updates, mean metrics); (0, {}) while ``frames`` is within the random frames.
+        """
+        self.store(data)
         if frames < self.init_random_frames:
             return 0, {}
         n_updates = max(1, round(self.cfg.algo.utd_ratio * data.numel()))
         sums = dict.fromkeys(SAC_METRICS, 0.0)
         for _ in range(n_updates):
-            out = self.loss(self.buffer.sample())
-            total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-            for opt in self.optims.values():
-                opt.zero_grad()
-            total.backward()
-            for opt in self.optims.values():
-                opt.step()
-            self.target.step()
+            out = self.update_step(self.buffer.sample())
             for k in SAC_METRICS:
                 sums[k] += out[k].item()
         return n_updates, {k: v / n_updates for k, v in sums.items()}
@@ -57,7 +107,9 @@ class SacAlgorithm:
             opt.load_state_dict(state["optim"][name])
 
     def dump_buffer(self, path) -> None:
+        """Write the replay buffer into directory ``path`` (TorchRL ``dumps``)."""
         self.buffer.dumps(path)
 
     def load_buffer(self, path) -> None:
+        """Restore the replay buffer that ``dump_buffer`` wrote into ``path``."""
         self.buffer.loads(path)

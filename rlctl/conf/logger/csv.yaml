@@ -1,2 +1,1 @@
 defaults: [logger_schema, _self_]
-backend: csv

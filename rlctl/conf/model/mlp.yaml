@@ -1,3 +1,2 @@
+# The actor/critic MLPs: rlctl/schema/train.py (ModelSpec).
 defaults: [model_schema, _self_]
-hidden: [128, 128]
-activation: relu

@@ -1,2 +1,1 @@
 defaults: [replay_buffer_schema, _self_]
-size: 300000

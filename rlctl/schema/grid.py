@@ -14,11 +14,8 @@ from dataclasses import dataclass
 
 import torch
 
+from rlctl.schema.checks import require
 from rlctl.sim.physics import wrap_angle
-
-
-class GridError(ValueError):
-    """A grid specification or grid file that cannot be used, and why."""
 
 
 @dataclass
@@ -37,22 +34,25 @@ class GridSpec:
     """Heading step (degrees); must divide 360."""
 
     def validate(self, prefix: str = "grid") -> None:
+        """Finite positive steps no larger than the bounds; dtheta divides 360."""
         for key in ("x_max", "y_max", "dx", "dy", "dtheta"):
             value = getattr(self, key)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise GridError(f"{prefix}.{key}={value!r} is invalid: allowed a number > 0")
+            ok = isinstance(value, int | float) and math.isfinite(value) and value > 0
+            require(ok, f"{prefix}.{key}", value, "a number > 0")
         for step, bound in (("dx", "x_max"), ("dy", "y_max")):
-            if getattr(self, step) > getattr(self, bound):
-                raise GridError(
-                    f"{prefix}.{step}={getattr(self, step)!r} is invalid: allowed "
-                    f"(0, {prefix}.{bound}={getattr(self, bound)!r}]"
-                )
-        slices = 360.0 / self.dtheta
-        if abs(slices - round(slices)) > 1e-6 or round(slices) < 2:
-            raise GridError(
-                f"{prefix}.dtheta={self.dtheta!r} is invalid: allowed a divisor of 360 "
-                "no larger than 180 degrees (e.g. 5, 10, 15)"
+            require(
+                getattr(self, step) <= getattr(self, bound),
+                f"{prefix}.{step}",
+                getattr(self, step),
+                f"(0, {prefix}.{bound}={getattr(self, bound)!r}]",
             )
+        slices = 360.0 / self.dtheta
+        require(
+            abs(slices - round(slices)) <= 1e-6 and round(slices) >= 2,
+            f"{prefix}.dtheta",
+            self.dtheta,
+            "a divisor of 360 no larger than 180 degrees (e.g. 5, 10, 15)",
+        )
 
     @property
     def half_counts(self) -> tuple[int, int]:
@@ -61,6 +61,7 @@ class GridSpec:
 
     @property
     def shape(self) -> tuple[int, int, int]:
+        """Cells along (x, y, theta); a grid file's actions are this shape plus ``(2,)``."""
         nx, ny = self.half_counts
         return 2 * nx + 1, 2 * ny + 1, round(360.0 / self.dtheta)
 

@@ -9,11 +9,19 @@ controller as a fraction of the ``optimal`` reference, and whether our ordering 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+import time
+from dataclasses import replace
 from pathlib import Path
 
-from rlctl.analysis.grid import GridSpec
-from rlctl.config import EvalConfig
+from rlctl.analysis.discrete import discretize
+from rlctl.evaluate.job import check_eval
+from rlctl.evaluate.report import summarize
+from rlctl.evaluate.runner import evaluate
+from rlctl.output.atomic import atomic_write_text
+from rlctl.policies.files import write_payload
+from rlctl.record.plots import approach_speed_boxplot
+from rlctl.schema.eval import EvalConfig
+from rlctl.schema.reproduce import ReproduceConfig
 
 PAPER = {
     "catch_up": {"rl": 54, "pursuit": 57, "proportional": 56},
@@ -81,20 +89,6 @@ SAFE_CONTROLLERS = ["grid", "supervised"]
 WORST = ["grid", "random+safeguards", "grid+safeguards", "proportional"]
 
 
-@dataclass
-class ReproduceConfig(EvalConfig):
-    policy: str | None = "experiments/policies/sac_full_action.pt"
-    """CONT. RL (the paper's network outputs heading and speed); discretized on the fly."""
-    safeguarded_policy: str = "experiments/policies/sac_heading_safeguards.pt"
-    """The policy trained with the safeguards (heading only): its grid is DISCRETE RL +
-    safeguards, and SUPERVISED RL allocates it (paper III.B.c, III.C)."""
-    discretization: GridSpec = field(default_factory=GridSpec)
-    worst_case_episodes: int = 2000
-    quick: bool = False
-    out: str | None = None
-    """Where paper.md and the box plots go (default: experiments/results, quick: run dir)."""
-
-
 def _speed(s: dict) -> str:
     if s is None:
         return "—"
@@ -107,6 +101,11 @@ def _paper(v) -> str:
 
 
 def speed_table(title, scenario, controllers, summary, n) -> list[str]:
+    """Markdown lines of one speed table: ours, the paper's, ratios and ordering disagreements.
+
+    ``summary`` is ``summarize``'s output, ``n`` the episodes per controller (for the heading).
+    Compare the ratios to PROPORTIONAL, not the absolute speeds (m/s): the physics differ.
+    """
     ours = summary[scenario]
     paper = PAPER.get(scenario, {})
     prop, opt = ours["proportional"]["mean_approach_speed"], ours.get("optimal")
@@ -161,6 +160,10 @@ def speed_table(title, scenario, controllers, summary, n) -> list[str]:
 
 
 def close_up_table(summary, rows, n) -> list[str]:
+    """Markdown lines of the close-up table: joined within 5 m, worst final distance (m).
+
+    ``rows`` are the per-episode metric rows: the worst final distance is read from them.
+    """
     lines = [
         f"### Close-up precision ({n} episodes, ends at 5 m)",
         "",
@@ -189,6 +192,10 @@ def close_up_table(summary, rows, n) -> list[str]:
 
 
 def worst_table(summary, n) -> list[str]:
+    """Markdown lines of the spawn-ahead worst-case time to join (s), beside the paper's.
+
+    ``—`` marks a controller that failed to join in some episode (no worst case then).
+    """
     s = summary["spawn_ahead"]
     worst = [s[c]["worst_time_to_join"] for c in WORST]
     return [
@@ -211,16 +218,7 @@ def worst_table(summary, n) -> list[str]:
 
 
 def run_reproduce(cfg: ReproduceConfig, run_dir: Path) -> Path:
-    import time
-
-    from rlctl.analysis.discrete import discretize, save_grid
-    from rlctl.config import validate_eval
-    from rlctl.evaluate.job import learned_policies, reference_policies
-    from rlctl.evaluate.report import summarize
-    from rlctl.evaluate.runner import evaluate
-    from rlctl.io import atomic_write_text
-    from rlctl.record.plots import approach_speed_boxplot
-
+    """Discretize both policies, run every table's controllers, write ``paper.md``."""
     start = time.perf_counter()
     run_dir.mkdir(parents=True, exist_ok=True)
     if cfg.quick:
@@ -233,7 +231,7 @@ def run_reproduce(cfg: ReproduceConfig, run_dir: Path) -> Path:
     grids = {}
     for key, policy in (("cont", cfg.policy), ("safe", cfg.safeguarded_policy)):
         grids[key] = run_dir / f"grid_{key}.pt"
-        save_grid(grids[key], discretize(Path(policy), cfg.discretization))
+        write_payload(grids[key], discretize(Path(policy), cfg.discretization))
     base = EvalConfig(**{f: getattr(cfg, f) for f in EvalConfig.__dataclass_fields__})
     base = replace(
         base,
@@ -243,8 +241,7 @@ def run_reproduce(cfg: ReproduceConfig, run_dir: Path) -> Path:
 
     def run(controllers, grid, policy=None, **changes):
         ecfg = replace(base, controllers=controllers, grid=str(grid), policy=policy, **changes)
-        validate_eval(ecfg)
-        out, _ = evaluate(ecfg, {**learned_policies(ecfg), **reference_policies(ecfg)})
+        out, _ = evaluate(check_eval(ecfg))
         return out
 
     def as_safeguarded(out):  # the safeguarded policy's own grid is DISCRETE RL + safeguards

@@ -9,13 +9,14 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-from rlctl.io import atomic_write_text
+from rlctl.output.atomic import atomic_write_text
 
 FAILED = "FAILED"
 """File a failed job leaves in its run directory: the traceback."""
 
 
 def record_failure(run_dir: Path, err: BaseException) -> None:
+    """Leave the traceback of ``err`` in ``run_dir/FAILED``, where ``job_status`` finds it."""
     run_dir.mkdir(parents=True, exist_ok=True)
     text = "".join(traceback.format_exception(type(err), err, err.__traceback__))
     atomic_write_text(run_dir / FAILED, text)
@@ -36,6 +37,7 @@ class SweepReport(Callback):
     """``hydra.callbacks``: after a multirun, write and print ``sweep.md``."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs) -> None:
+        """Hydra's hook after the last job: ``sweep.md``, each job's varying overrides, status."""
         sweep_dir = Path(config.hydra.sweep.dir)
         jobs = [
             (job, list(OmegaConf.load(job / ".hydra" / "overrides.yaml")))

@@ -13,6 +13,7 @@ from pathlib import Path
 
 
 def recordings(run_dir: Path) -> list[Path]:
+    """Every ``.rrd`` under ``run_dir``, sorted; exits with an error when there is none."""
     if not run_dir.is_dir():
         raise SystemExit(f"rlctl view: error: {run_dir}: no such directory")
     found = sorted(run_dir.rglob("*.rrd"))
@@ -22,6 +23,7 @@ def recordings(run_dir: Path) -> list[Path]:
 
 
 def viewer_command(files: list[Path], web: bool, port: int | None = None) -> list[str]:
+    """The ``python -m rerun`` command line opening ``files``; ``web`` binds to 127.0.0.1 only."""
     cmd = [sys.executable, "-m", "rerun"]
     if web:
         cmd += ["--web-viewer", "--bind", "127.0.0.1"]
@@ -32,6 +34,7 @@ def viewer_command(files: list[Path], web: bool, port: int | None = None) -> lis
 
 def screenshot(files: list[Path], out: Path, port: int = 9877) -> Path:
     """Open the recordings in a headless viewer and save a screenshot (for tests/reports)."""
+    # rerun.experimental is the headless-viewer API: loaded only when a screenshot is asked
     from rerun.experimental import ViewerClient
 
     exe = Path(sys.executable).parent / "rerun"
@@ -50,6 +53,7 @@ def screenshot(files: list[Path], out: Path, port: int = 9877) -> Path:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``rlctl view`` on ``argv`` (the arguments after ``view``); exits with the viewer's status."""
     parser = argparse.ArgumentParser(prog="rlctl view", description=__doc__)
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--web", action="store_true", help="offline web viewer on 127.0.0.1")

@@ -4,15 +4,34 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from rlctl.analysis.consistency import ChecksSpec
-from rlctl.analysis.grid import GridSpec
-from rlctl.config import EnvSpec, _require, validate_env
-from rlctl.controllers.baselines import ControlSpec
-from rlctl.controllers.safeguards import SafeguardSpec
+from rlctl.schema.checks import require
+from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control
+from rlctl.schema.env import EnvSpec, validate_env
+from rlctl.schema.grid import GridSpec
+
+
+@dataclass
+class ChecksSpec:
+    """YAML group ``checks``: thresholds of the consistency checks."""
+
+    symmetry_heading_deg: float = 10.0
+    """Symmetry: flag a cell whose mirrored heading differs by more than this (deg)."""
+    symmetry_speed: float = 10.0
+    """Symmetry: flag a cell whose mirrored speed differs by more than this (m/s)."""
+    jump_heading_deg: float = 90.0
+    """Discontinuity: flag a heading jump to a neighbouring cell above this (deg)."""
+    jump_speed_fraction: float = 0.5
+    """Discontinuity: flag a speed jump above this fraction of v_max - v_min."""
+    min_closing: float = 1.0
+    """Goal progress: a command closing slower than this (m/s) makes no progress..."""
+    min_distance: float = 1500.0
+    """...checked beyond this distance from the set position (m)."""
 
 
 @dataclass
 class AnalyzeConfig:
+    """``rlctl analyze``: one policy or controller checked over every cell of a grid."""
+
     policy: str | None = None
     """A policy file, a training run directory, or a grid file from ``rlctl discretize``."""
     controller: str | None = None
@@ -28,6 +47,8 @@ class AnalyzeConfig:
 
 @dataclass
 class DiscretizeConfig:
+    """``rlctl discretize``: a trained policy's own actions tabulated on a grid."""
+
     policy: str | None = None
     """The trained policy file or run directory to discretize."""
     grid: GridSpec = field(default_factory=GridSpec)
@@ -37,6 +58,8 @@ class DiscretizeConfig:
 
 @dataclass
 class ExportCConfig:
+    """``rlctl export-c``: a grid file as a C header with its lookup function."""
+
     grid: str | None = None
     """Grid file from ``rlctl discretize``."""
     out: str | None = None
@@ -46,8 +69,9 @@ class ExportCConfig:
 
 
 def validate_analyze(cfg: AnalyzeConfig) -> None:
+    """One of policy/controller; valid grid, physics, cone, thresholds; slices in [-180, 180]."""
     given = [k for k in ("policy", "controller") if getattr(cfg, k) is not None]
-    _require(
+    require(
         len(given) == 1,
         "policy/controller",
         {k: getattr(cfg, k) for k in ("policy", "controller")},
@@ -55,23 +79,26 @@ def validate_analyze(cfg: AnalyzeConfig) -> None:
     )
     cfg.grid.validate()
     validate_env(cfg.env)
+    validate_control(cfg.control)
     for key in ("symmetry_heading_deg", "symmetry_speed", "jump_heading_deg"):
-        _require(getattr(cfg.checks, key) > 0, f"checks.{key}", getattr(cfg.checks, key), "> 0")
-    _require(
+        require(getattr(cfg.checks, key) > 0, f"checks.{key}", getattr(cfg.checks, key), "> 0")
+    require(
         0 < cfg.checks.jump_speed_fraction <= 1,
         "checks.jump_speed_fraction",
         cfg.checks.jump_speed_fraction,
         "in (0, 1]",
     )
     for theta in cfg.slices:
-        _require(-180 <= theta <= 180, "slices", theta, "headings in [-180, 180] degrees")
+        require(-180 <= theta <= 180, "slices", theta, "headings in [-180, 180] degrees")
 
 
 def validate_discretize(cfg: DiscretizeConfig) -> None:
-    _require(cfg.policy is not None, "policy", cfg.policy, "a policy file or run directory")
+    """A policy to discretize and a valid grid."""
+    require(cfg.policy is not None, "policy", cfg.policy, "a policy file or run directory")
     cfg.grid.validate()
 
 
 def validate_export_c(cfg: ExportCConfig) -> None:
-    _require(cfg.grid is not None, "grid", cfg.grid, "a grid file from rlctl discretize")
-    _require(cfg.prefix.isidentifier(), "prefix", cfg.prefix, "a C identifier")
+    """A grid file and a ``prefix`` that is a C identifier."""
+    require(cfg.grid is not None, "grid", cfg.grid, "a grid file from rlctl discretize")
+    require(cfg.prefix.isidentifier(), "prefix", cfg.prefix, "a C identifier")

@@ -1,0 +1,1 @@
+"""Commands over the whole stack: ``reproduce`` (every paper table), ``view``, sweeps."""

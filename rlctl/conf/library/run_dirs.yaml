@@ -1,0 +1,9 @@
+# @package hydra
+# Where every command writes: outputs/<command>/<date_time>, multiruns one job per folder.
+job:
+  chdir: false
+run:
+  dir: outputs/${hydra.job.name}/${now:%Y-%m-%d_%H-%M-%S}
+sweep:
+  dir: outputs/multirun/${hydra.job.name}/${now:%Y-%m-%d_%H-%M-%S}
+  subdir: ${hydra.job.num}

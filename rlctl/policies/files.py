@@ -1,0 +1,77 @@
+"""The one checked loader and writer of policy, grid and checkpoint files.
+
+Every file is a plain dict of tensors, numbers and strings with a ``format`` tag, read with
+``torch.load(weights_only=True)`` (no pickled code runs) and written atomically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import torch
+
+from rlctl.output.atomic import atomic_path
+
+POLICY_FORMAT = "rlctl-policy-1"
+GRID_FORMAT = "rlctl-grid-1"
+CHECKPOINT_FORMAT = "rlctl-checkpoint-1"
+
+
+class ArtifactError(ValueError):
+    """A policy, grid or checkpoint file that cannot be used, and why."""
+
+
+def read_payload(path: Path, expected_format: str) -> dict:
+    """The dict stored at ``path``, if it carries ``expected_format``."""
+    path = Path(path)
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise ArtifactError(f"{path}: no such file") from None
+    except Exception as err:  # truncated, or not a torch file
+        raise ArtifactError(f"{path}: unreadable ({type(err).__name__}: {err})") from err
+    if not isinstance(payload, dict) or payload.get("format") != expected_format:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise ArtifactError(f"{path}: format {found!r}, expected {expected_format!r}")
+    return payload
+
+
+def file_format(path: Path) -> str | None:
+    """The format tag of the file at ``path``; None for a directory or a foreign file."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:
+        return None
+    return payload.get("format") if isinstance(payload, dict) else None
+
+
+def write_payload(path: Path, payload: dict) -> None:
+    """``torch.save`` atomically; ``payload`` must carry its ``format`` tag."""
+    assert "format" in payload, "every file the tool writes is tagged with its format"
+    with atomic_path(Path(path)) as tmp:
+        torch.save(payload, tmp)
+
+
+def policy_path(path: Path) -> Path:
+    """The policy file ``path`` names: the file itself, or a run directory's best/last policy."""
+    path = Path(path)
+    if not path.is_dir():
+        return path
+    for name in ("best_policy.pt", "policy.pt"):
+        if (path / name).exists():
+            return path / name
+    raise ArtifactError(f"{path}: a run directory without best_policy.pt or policy.pt")
+
+
+def read_policy(path: Path) -> dict:
+    """A policy file's payload; ``path`` may be the file or a run directory holding it."""
+    return read_payload(policy_path(path), POLICY_FORMAT)
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of the file's bytes (a grid records its source policy's)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()

@@ -1,0 +1,205 @@
+"""Every controller name the commands accept, resolved in one place (BenchMARL-style).
+
+A name is a registry entry, optionally with ``+safeguards`` where the entry allows it:
+
+- ``proportional``, ``pursuit``, ``random``: the hand-written laws; ``+safeguards`` wraps
+  them in the safeguards of the run's ``control``/``safeguards``;
+- ``rl`` (``policy=``) and ``grid`` (``grid=``): a trained network or its grid, each with
+  its training variant's action path; ``+safeguards`` forces the safeguards on;
+- ``supervised`` (``grid=``, ``supervisor``): the allocation map over the grid;
+- ``optimal``: the sampling-MPC reference, told each scenario's join distance.
+
+``Controllers`` loads and checks the files once, before any work, and then builds a fresh
+policy per (scenario, batch seed).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from tensordict.nn import TensorDictModule
+
+from rlctl.controllers.baselines import (
+    CONTROLLER_KEYS,
+    Proportional,
+    Pursuit,
+    RandomController,
+)
+from rlctl.controllers.optimal import Optimal
+from rlctl.controllers.safeguards import with_safeguards
+from rlctl.controllers.supervisor import supervised_controller
+from rlctl.policies.files import ArtifactError
+from rlctl.policies.learned import DiscretePolicy, load_actor, load_grid, rl_controller
+from rlctl.schema.checks import ConfigError, require
+from rlctl.schema.control import ControlSpec, OptimalSpec, SafeguardSpec
+from rlctl.schema.eval import EvalConfig
+from rlctl.schema.supervisor import SupervisorSpec
+from rlctl.sim.physics import FlightLimits
+from rlctl.sim.scenario import ScenarioSpec
+
+SAFEGUARD_SUFFIX = "+safeguards"
+
+
+@dataclass
+class ControllerContext:
+    """What any controller may need: the run's physics and settings, and its files."""
+
+    limits: FlightLimits
+    control: ControlSpec
+    safeguards: SafeguardSpec
+    policy: str | None = None
+    grid: str | None = None
+    supervisor: SupervisorSpec = field(default_factory=SupervisorSpec)
+    optimal: OptimalSpec = field(default_factory=OptimalSpec)
+
+    @classmethod
+    def from_eval(cls, cfg: EvalConfig) -> ControllerContext:
+        """The context of an ``rlctl eval`` config: its physics, settings and files."""
+        return cls(
+            cfg.env.limits(),
+            cfg.control,
+            cfg.safeguards,
+            cfg.policy,
+            cfg.grid,
+            cfg.supervisor,
+            cfg.optimal,
+        )
+
+
+Factory = Callable[..., TensorDictModule]
+"""``factory(controllers, scenario, seed, safeguards) -> policy``; ``safeguards`` is True
+for a ``+safeguards`` name, None otherwise (the entry's own default)."""
+
+
+@dataclass(frozen=True)
+class Entry:
+    """How to build a controller, the file it loads, whether ``+safeguards`` applies."""
+
+    factory: Factory
+    needs: str | None = None
+    """The context file the entry loads: ``policy`` or ``grid``."""
+    safeguardable: bool = True
+
+
+def _baseline(make_module):
+    def factory(ctrl: Controllers, scenario, seed, safeguards):
+        ctx = ctrl.ctx
+        policy = TensorDictModule(
+            make_module(ctx, seed), in_keys=CONTROLLER_KEYS, out_keys=["action"]
+        )
+        if safeguards:
+            return with_safeguards(policy, ctx.limits, ctx.control, ctx.safeguards)
+        return policy
+
+    return factory
+
+
+def _rl(ctrl: Controllers, scenario, seed, safeguards):
+    actor, train_cfg = ctrl.actor()
+    return rl_controller(actor, train_cfg, ctrl.ctx.limits, safeguards)
+
+
+def _grid(ctrl: Controllers, scenario, seed, safeguards):
+    grid = ctrl.grid()
+    grid_cfg = grid.train_config()
+    return grid.controller(
+        ctrl.ctx.limits, grid_cfg.control, grid_cfg.safeguards, force_safeguards=bool(safeguards)
+    )
+
+
+def _supervised(ctrl: Controllers, scenario, seed, safeguards):
+    ctx, grid = ctrl.ctx, ctrl.grid()
+    return supervised_controller(
+        ctx.supervisor, grid.actions, grid.spec, ctx.limits, ctx.control, ctx.safeguards
+    )
+
+
+def _optimal(ctrl: Controllers, scenario: ScenarioSpec, seed, safeguards):
+    ctx = ctrl.ctx
+    module = Optimal(ctx.limits, ctx.control, scenario.end_distance, spec=ctx.optimal, seed=seed)
+    return TensorDictModule(module, in_keys=CONTROLLER_KEYS, out_keys=["action"])
+
+
+REGISTRY: dict[str, Entry] = {
+    "proportional": Entry(_baseline(lambda ctx, seed: Proportional(ctx.limits, ctx.control))),
+    "pursuit": Entry(_baseline(lambda ctx, seed: Pursuit(ctx.limits, ctx.control))),
+    "random": Entry(_baseline(lambda ctx, seed: RandomController(seed))),
+    "rl": Entry(_rl, needs="policy"),
+    "grid": Entry(_grid, needs="grid"),
+    "supervised": Entry(_supervised, needs="grid", safeguardable=False),
+    "optimal": Entry(_optimal, safeguardable=False),
+}
+NEEDS = {"policy": "a policy file or run directory", "grid": "a grid file from rlctl discretize"}
+
+
+def known_controllers() -> list[str]:
+    """Every accepted name, ``+safeguards`` forms included."""
+    names = []
+    for name, entry in REGISTRY.items():
+        names += [name, name + SAFEGUARD_SUFFIX] if entry.safeguardable else [name]
+    return names
+
+
+def _parse(name: str) -> tuple[Entry, bool]:
+    base, plus, suffix = name.partition("+")
+    entry = REGISTRY.get(base)
+    if entry is None or (plus and (suffix != "safeguards" or not entry.safeguardable)):
+        raise ConfigError(f"controllers={name!r} is invalid: allowed one of {known_controllers()}")
+    return entry, bool(plus)
+
+
+def check_controller_names(names: list[str], policy: str | None, grid: str | None) -> None:
+    """A non-empty list of known names, and the files they need named (none is opened)."""
+    require(len(names) > 0, "controllers", names, f"a non-empty list of {known_controllers()}")
+    _check_needs(names, policy, grid)
+
+
+def _check_needs(names: list[str], policy: str | None, grid: str | None) -> None:
+    given = {"policy": policy, "grid": grid}
+    for key, what in NEEDS.items():
+        users = [n for n in REGISTRY if REGISTRY[n].needs == key]
+        if any(_parse(n)[0].needs == key for n in names):
+            require(
+                given[key] is not None,
+                key,
+                given[key],
+                f"{what} when controllers include {' or '.join(users)}",
+            )
+
+
+class Controllers:
+    """Controllers by name for one run: files loaded once, a fresh policy per batch."""
+
+    def __init__(self, ctx: ControllerContext, names: list[str]):
+        _check_needs(names, ctx.policy, ctx.grid)
+        self.ctx, self.names = ctx, list(names)
+        self._actor = self._grid = None
+        needs = {_parse(n)[0].needs for n in names}
+        variant = None
+        if "policy" in needs:
+            variant = self.actor()[1].variant.name
+        if "grid" in needs:
+            self._grid = load_grid(ctx.grid, expect_variant=variant)
+
+    def actor(self):
+        """(actor, TrainConfig) of ``policy=``, loaded on first use."""
+        if self._actor is None:
+            self._actor = load_actor(self.ctx.policy)
+        return self._actor
+
+    def grid(self) -> DiscretePolicy:
+        """The grid file, loaded at construction; ``ArtifactError`` if no name needed one."""
+        if self._grid is None:
+            raise ArtifactError("grid: no grid file loaded")
+        return self._grid
+
+    def make(self, name: str, scenario: ScenarioSpec, seed: int = 0):
+        """The policy ``name`` for one batch of ``scenario`` episodes."""
+        entry, safeguarded = _parse(name)
+        return entry.factory(self, scenario, seed, True if safeguarded else None)
+
+
+def make_controller(name: str, ctx: ControllerContext, seed: int = 0, scenario=None):
+    """One controller by name (analysis, tests): ``Controllers`` for a single use."""
+    return Controllers(ctx, [name]).make(name, scenario or ScenarioSpec(), seed)

@@ -1,0 +1,191 @@
+"""One recorded episode in a rerun stream: its map, its time series and its events.
+
+Entity layout under the episode's ``base`` path::
+
+    map/swarm          LineStrips2D, static: path of the swarm centre (world frame, m)
+    map/set_point      LineStrips2D, static: path of the formation set point
+    map/drone          LineStrips2D, static: path of the drone
+    map/heading        Arrows2D, static: drone heading every 10 steps, 500 m long
+    map/zigzags        Points2D, static: where a zigzag ends (the metrics' own rule)
+    series/distance         Scalars: distance drone to set point (m); each series
+                            carries a static SeriesLines (controller colour, name)
+    series/speed            Scalars: drone airspeed (m/s)
+    series/rel_heading_deg  Scalars: drone heading minus swarm heading (deg)
+    events/safeguards  TextLog: a row each time a safeguard flag turns on
+    events/zone        TextLog: the supervisor's zone, each time it switches
+    events/violation   TextLog: a row at each step the direction constraint is broken
+
+Time series and events live on two timelines: ``step`` (sequence, 0 = reset) and
+``sim_time`` (duration, ``step * dt`` seconds). Only the ``length + 1`` valid rows of an
+episode are written (the padding after it ends is dropped).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import rerun as rr
+
+HEADING_EVERY = 10
+"""Steps between two heading arrows on the map."""
+HEADING_LENGTH = 500.0
+"""Length of a heading arrow (m)."""
+SAFEGUARD_EVENTS = {
+    "safeguard_direction": "direction safeguard on",
+    "safeguard_speed": "speed safeguard on",
+    "safeguard_convergence": "convergence safeguard on",
+}
+SWARM_COLOR = (150, 150, 150)
+SET_POINT_COLOR = (90, 200, 120)
+ZIGZAG_COLOR = (255, 160, 0)
+LINE_RADIUS = rr.components.Radius.ui_points(1.5)
+SERIES_VIEWS = {
+    "distance": "distance to set point (m)",
+    "speed": "speed (m/s)",
+    "rel_heading_deg": "heading relative to swarm (deg)",
+}
+
+
+@dataclass
+class Episode:
+    """Rows ``0 .. length`` of one recorded episode, as numpy arrays by trace key."""
+
+    traces: dict
+    index: int
+    length: int
+    dt: float
+
+    def get(self, key: str, rows: int | None = None) -> np.ndarray:
+        """``traces[key][:rows, index]``, a trailing singleton dimension dropped."""
+        rows = self.length + 1 if rows is None else rows
+        value = self.traces[key][:rows, self.index].detach().cpu().numpy()
+        if value.ndim == 2 and value.shape[1] == 1:
+            value = value[:, 0]
+        return value
+
+    def time_columns(self, steps: np.ndarray) -> list[rr.TimeColumn]:
+        """The ``step`` and ``sim_time`` (s) timelines of rows sent at ``steps``."""
+        return [
+            rr.TimeColumn("step", sequence=steps.astype(np.int64)),
+            rr.TimeColumn("sim_time", duration=steps.astype(np.float64) * self.dt),
+        ]
+
+
+def rising_edges(flag: np.ndarray) -> np.ndarray:
+    """Rows where a boolean flag is on and was off before (or is on at row 0)."""
+    flag = flag.astype(bool)
+    previous = np.concatenate(([False], flag[:-1]))
+    return np.flatnonzero(flag & ~previous)
+
+
+def log_map(rec: rr.RecordingStream, base: str, ep: Episode, color) -> None:
+    """Paths of swarm, set point and drone, heading arrows and zigzag points (static)."""
+    drone = ep.get("drone_pos").astype(np.float32)
+    heading = ep.get("drone_heading")
+    for name, key, colour in (
+        ("swarm", "swarm_pos", SWARM_COLOR),
+        ("set_point", "set_pos", SET_POINT_COLOR),
+    ):
+        strip = rr.LineStrips2D([ep.get(key)], colors=colour, radii=LINE_RADIUS)
+        rec.log(f"{base}/map/{name}", strip, static=True)
+    rec.log(
+        f"{base}/map/drone", rr.LineStrips2D([drone], colors=color, radii=LINE_RADIUS), static=True
+    )
+    every = np.arange(0, ep.length + 1, HEADING_EVERY)
+    vectors = HEADING_LENGTH * np.stack((np.cos(heading[every]), np.sin(heading[every])), -1)
+    rec.log(
+        f"{base}/map/heading",
+        rr.Arrows2D(origins=drone[every], vectors=vectors, colors=color, radii=LINE_RADIUS),
+        static=True,
+    )
+    zigzags = np.flatnonzero(ep.get("zigzag").astype(bool))
+    rec.log(
+        f"{base}/map/zigzags",
+        rr.Points2D(
+            drone[zigzags],
+            colors=ZIGZAG_COLOR,
+            radii=rr.components.Radius.ui_points(3.0),
+            labels=[f"step {s}" for s in zigzags],
+            show_labels=False,
+        ),
+        static=True,
+    )
+
+
+def log_series(rec: rr.RecordingStream, base: str, ep: Episode, color, label: str) -> None:
+    """Distance, speed and relative heading on the step / sim_time timelines."""
+    series = {
+        "distance": ep.get("distance"),
+        "speed": ep.get("speed"),
+        "rel_heading_deg": np.degrees(ep.get("rel_heading")),
+    }
+    steps = np.arange(ep.length + 1)
+    for name, values in series.items():
+        rec.log(
+            f"{base}/series/{name}",
+            rr.SeriesLines(colors=color, names=label, widths=1.0),
+            static=True,
+        )
+        rec.send_columns(
+            f"{base}/series/{name}",
+            indexes=ep.time_columns(steps),
+            columns=rr.Scalars.columns(scalars=values.astype(np.float64)),
+        )
+
+
+def _send_log(rec, path: str, ep: Episode, steps, text: list[str], level: str) -> None:
+    rec.send_columns(
+        path,
+        indexes=ep.time_columns(np.asarray(steps)),
+        columns=rr.TextLog.columns(text=text, level=[level] * len(text)),
+    )
+
+
+def log_events(
+    rec: rr.RecordingStream, base: str, ep: Episode, zone_names: list[str] | None = None
+) -> None:
+    """Safeguard switch-ons, supervisor zone switches and direction-constraint breaches.
+
+    Flags and zones come from the policy acting at step t: rows 0 .. length - 1 are the
+    actions of the episode (row ``length`` acts on the final state and is not applied).
+    """
+    steps, text = [], []
+    for key, what in SAFEGUARD_EVENTS.items():
+        if key in ep.traces and ep.length > 0:
+            on = rising_edges(ep.get(key, ep.length))
+            steps.append(on)
+            text.extend([what] * len(on))
+    if text:
+        at = np.concatenate(steps)
+        order = np.argsort(at, kind="stable")
+        _send_log(rec, f"{base}/events/safeguards", ep, at[order], [text[i] for i in order], "WARN")
+    if "zone" in ep.traces and ep.length > 0:
+        zone = ep.get("zone", ep.length).astype(np.int64)
+        switches = np.concatenate(([0], np.flatnonzero(np.diff(zone)) + 1))
+        names = zone_names or []
+        labels = [f"zone {names[z] if 0 <= z < len(names) else z}" for z in zone[switches].tolist()]
+        _send_log(rec, f"{base}/events/zone", ep, switches, labels, "INFO")
+    rel_heading = ep.get("rel_heading")
+    broken = np.flatnonzero(ep.get("violation").astype(bool))
+    if len(broken):
+        labels = [
+            f"direction constraint broken (relative heading {np.degrees(rel_heading[s]):+.1f} deg)"
+            for s in broken
+        ]
+        _send_log(rec, f"{base}/events/violation", ep, broken, labels, "ERROR")
+
+
+def log_episode(
+    rec: rr.RecordingStream,
+    base: str,
+    ep: Episode,
+    *,
+    color: tuple[int, int, int],
+    label: str,
+    zone_names: list[str] | None = None,
+) -> None:
+    """The three parts of one episode under ``base``."""
+    log_map(rec, base, ep, color)
+    log_series(rec, base, ep, color, label)
+    log_events(rec, base, ep, zone_names)

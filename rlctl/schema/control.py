@@ -1,0 +1,72 @@
+"""``control`` (the hand-written laws), ``safeguards`` and ``optimal``: controller settings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rlctl.schema.checks import require
+
+
+@dataclass
+class ControlSpec:
+    """YAML group ``control``: parameters of the hand-written controllers."""
+
+    gain: float = 0.01
+    """PROPORTIONAL gain gamma (1/s): desired velocity = v_set + gamma * (set - drone)."""
+    cone_margin: float = 10.0
+    """The compliant cone is |heading| <= 90 - cone_margin degrees from the swarm's:
+    PROPORTIONAL never commands beyond it, and the direction safeguard acts beyond it."""
+    pursuit_lookahead: float = 10.0
+    """PURSUIT aims this many seconds ahead of the set position along its velocity (s)."""
+    pursuit_gain: float = 0.02
+    """PURSUIT speed = v_swarm - pursuit_gain * along-track offset (1/s)."""
+
+
+@dataclass
+class SafeguardSpec:
+    """YAML group ``safeguards``: which rules are on and their thresholds."""
+
+    direction: bool = True
+    speed: bool = True
+    convergence: bool = True
+    speed_band: float = 500.0
+    """Half-width of the along-track band where PROPORTIONAL sets the speed (m)."""
+    handoff_distance: float = 1500.0
+    """PROPORTIONAL flies the final approach inside this distance (m)."""
+    progress_ratio: float = 0.5
+    """Minimum closing speed of a command, as a fraction of PROPORTIONAL's."""
+
+
+@dataclass
+class OptimalSpec:
+    """YAML key ``optimal``: the sampling-MPC reference."""
+
+    candidates: int = 32
+    horizon: int = 30
+    """Control steps looked ahead."""
+    max_heading: float = 89.5
+    """Largest |heading| relative to the swarm a plan may command (deg)."""
+
+
+def validate_control(control: ControlSpec) -> None:
+    """A cone margin in (0, 90) degrees and a positive gain."""
+    require(
+        0 < control.cone_margin < 90,
+        "control.cone_margin",
+        control.cone_margin,
+        "in (0, 90) degrees",
+    )
+    require(control.gain > 0, "control.gain", control.gain, "> 0")
+
+
+def validate_optimal(optimal: OptimalSpec) -> None:
+    """At least 2 candidates and 2 horizon steps; ``max_heading`` in (0, 90] degrees."""
+    for key in ("candidates", "horizon"):
+        value = getattr(optimal, key)
+        require(value >= 2, f"optimal.{key}", value, ">= 2")
+    require(
+        0 < optimal.max_heading <= 90,
+        "optimal.max_heading",
+        optimal.max_heading,
+        "in (0, 90] degrees",
+    )

@@ -1,0 +1,73 @@
+"""``rlctl eval``: which controllers fly which scenarios, how many episodes, what is recorded."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from rlctl.schema.checks import require
+from rlctl.schema.control import (
+    ControlSpec,
+    OptimalSpec,
+    SafeguardSpec,
+    validate_control,
+    validate_optimal,
+)
+from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenarios
+from rlctl.schema.supervisor import SupervisorSpec, validate_zone_map
+from rlctl.sim.scenario import ScenarioSpec
+
+
+@dataclass
+class RecordSpec:
+    """YAML key ``record``: how many episodes ``eval.rrd`` draws."""
+
+    episodes: int = 2
+    """Episodes per scenario x controller drawn in ``eval.rrd`` (0 = no recording)."""
+
+
+@dataclass
+class EvalConfig:
+    """``rlctl eval``: ``episodes`` per scenario and controller, in batches of ``batch_size``."""
+
+    env: EnvSpec = field(default_factory=EnvSpec)
+    control: ControlSpec = field(default_factory=ControlSpec)
+    safeguards: SafeguardSpec = field(default_factory=SafeguardSpec)
+    reward: RewardSpec = field(default_factory=RewardSpec)
+    scenario: dict[str, ScenarioSpec] = field(default_factory=dict)
+    """The scenario library; ``scenarios`` picks from it."""
+    scenarios: list[str] = field(default_factory=lambda: ["catch_up", "spawn_ahead"])
+    controllers: list[str] = field(default_factory=lambda: ["proportional"])
+    episodes: int = 500
+    batch_size: int = 1024
+    """Episodes simulated in one batch; ``episodes`` is split into batches of this size."""
+    seed: int = 0
+    zigzag_threshold: float = 5.0
+    """Heading sign changes count as a zigzag only beyond +-threshold degrees."""
+    record: RecordSpec = field(default_factory=RecordSpec)
+    progress: bool = True
+    policy: str | None = None
+    """Trained policy (policy file or training run directory) for the ``rl`` controller."""
+    grid: str | None = None
+    """Grid file from ``rlctl discretize`` for the ``grid`` controller (DISCRETE RL)."""
+    supervisor: SupervisorSpec = field(default_factory=SupervisorSpec)
+    """Allocation map of the ``supervised`` controller (group ``supervisor``)."""
+    optimal: OptimalSpec = field(default_factory=OptimalSpec)
+    """Sampling-MPC settings of the ``optimal`` reference."""
+
+
+def validate_eval(cfg: EvalConfig) -> None:
+    """Everything but the controller names, which the controller registry checks."""
+    validate_env(cfg.env)
+    validate_scenarios(cfg.scenario, cfg.env)
+    known = sorted(cfg.scenario)
+    require(len(cfg.scenarios) > 0, "scenarios", cfg.scenarios, f"a non-empty list of {known}")
+    for name in cfg.scenarios:
+        require(name in cfg.scenario, "scenarios", name, f"one of {known}")
+    validate_control(cfg.control)
+    if "supervised" in cfg.controllers:  # the map matters only to that controller
+        validate_zone_map(cfg.supervisor)
+    validate_optimal(cfg.optimal)
+    require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
+    require(cfg.batch_size >= 1, "batch_size", cfg.batch_size, ">= 1")
+    require(cfg.record.episodes >= 0, "record.episodes", cfg.record.episodes, ">= 0")
+    require(cfg.zigzag_threshold >= 0, "zigzag_threshold", cfg.zigzag_threshold, ">= 0 degrees")

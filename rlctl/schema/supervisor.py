@@ -1,0 +1,92 @@
+"""YAML group ``supervisor``: the allocation map of SUPERVISED RL (paper III.C).
+
+A zone is a box in polar coordinates of the drone's position relative to its set position
+(swarm frame): ``bearing`` in degrees (0 = the drone is ahead of its set position, 90 = on
+its left, +-180 = behind) and ``distance`` in metres (``null`` upper bound = infinity).
+The zones must cover the plane exactly once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from rlctl.schema.checks import ConfigError, require
+
+ZONE_CONTROLLERS = ("rl", "proportional", "pursuit")
+"""What a zone may name: ``rl`` is the discretized policy (DISCRETE RL)."""
+
+
+@dataclass
+class ZoneSpec:
+    """One zone: ``controller`` flies where bearing (deg) and distance (m) fall in its box.
+
+    Both ranges are [low, high); ``distance`` high ``null`` is infinity.
+    """
+
+    name: str = "zone"
+    controller: str = "proportional"
+    bearing: list[float] = field(default_factory=lambda: [-180.0, 180.0])
+    distance: list[float | None] = field(default_factory=lambda: [0.0, None])
+
+
+@dataclass
+class SupervisorSpec:
+    """The allocation map: a name and its zones."""
+
+    name: str = "default"
+    zones: list[ZoneSpec] = field(default_factory=list)
+
+
+def zone_bounds(zone: ZoneSpec) -> tuple[float, float, float, float]:
+    """(bearing low, bearing high, distance low, distance high) with inf for ``null``."""
+    hi = math.inf if zone.distance[1] is None else float(zone.distance[1])
+    return float(zone.bearing[0]), float(zone.bearing[1]), float(zone.distance[0]), hi
+
+
+def _validate_zone(key: str, zone: ZoneSpec) -> None:
+    require(
+        zone.controller in ZONE_CONTROLLERS,
+        f"{key}.controller",
+        zone.controller,
+        f"one of {ZONE_CONTROLLERS}",
+    )
+    b0, b1, d0, d1 = zone_bounds(zone)
+    require(
+        -180 <= b0 < b1 <= 180,
+        f"{key}.bearing",
+        list(zone.bearing),
+        "[low, high] with -180 <= low < high <= 180 degrees",
+    )
+    require(
+        0 <= d0 < d1,
+        f"{key}.distance",
+        list(zone.distance),
+        "[low, high] with 0 <= low < high (high null = infinity)",
+    )
+
+
+def validate_zone_map(spec: SupervisorSpec) -> None:
+    """Every point of [-180, 180) x [0, inf) in exactly one zone; known controllers only."""
+    require(len(spec.zones) > 0, "supervisor.zones", [], "a non-empty list of zones")
+    for i, zone in enumerate(spec.zones):
+        _validate_zone(f"supervisor.zones[{i}]", zone)
+    boxes = [zone_bounds(z) for z in spec.zones]
+    bearings = sorted({-180.0, 180.0, *(b for x in boxes for b in x[:2])})
+    finite = sorted({0.0, *(d for x in boxes for d in x[2:] if math.isfinite(d))})
+    distances = [*finite, math.inf]
+    # one probe point per elementary cell of the zone edges decides coverage exactly
+    for b_lo, b_hi in zip(bearings, bearings[1:], strict=False):
+        for d_lo, d_hi in zip(distances, distances[1:], strict=False):
+            b = 0.5 * (b_lo + b_hi)
+            d = d_lo + 1.0 if math.isinf(d_hi) else 0.5 * (d_lo + d_hi)
+            inside = [
+                z.name
+                for z, x in zip(spec.zones, boxes, strict=True)
+                if x[0] <= b < x[1] and x[2] <= d < x[3]
+            ]
+            where = f"bearing {b_lo:g}..{b_hi:g} deg, distance {d_lo:g}..{d_hi:g} m"
+            if not inside:
+                raise ConfigError(f"supervisor.zones: no zone covers {where}")
+            if len(inside) > 1:
+                raise ConfigError(f"supervisor.zones: {inside} overlap at {where}")

@@ -1,0 +1,264 @@
+"""``rlctl train``: one dataclass per YAML group; each algorithm has its own ``algo`` spec."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from rlctl.schema.checks import require
+from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control
+from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenarios
+from rlctl.schema.eval import EvalConfig, RecordSpec
+from rlctl.sim.scenario import ScenarioSpec
+
+
+@dataclass
+class VariantSpec:
+    """``variant``: what the network decides."""
+
+    name: str = "full_action"
+    heading_only: bool = False
+    """The network outputs the heading only; the speed safeguard sets the speed."""
+    safeguards: bool = False
+    """Put the safeguards on the env's action path (during training and evaluation)."""
+
+
+@dataclass
+class AlgoSpec:
+    """``algo``: the fields every algorithm has; ``algo=sac|ppo`` picks a subclass."""
+
+    name: str = "sac"
+    gamma: float = 0.99
+    batch_size: int = 256
+
+    def validate(self, cfg: TrainConfig) -> None:
+        """Raise ``ConfigError`` on a bad field; ``cfg`` gives limits other groups set."""
+        require(0 < self.gamma < 1, "algo.gamma", self.gamma, "in (0, 1)")
+
+
+@dataclass
+class SacSpec(AlgoSpec):
+    """``algo=sac``: TorchRL ``SACLoss`` over a replay buffer, fixed update-to-data ratio."""
+
+    name: str = "sac"
+    tau: float = 0.005
+    alpha_init: float = 1.0
+    target_entropy: float | None = None
+    """SAC entropy target; None = -dim(action) (TorchRL's "auto"). Lower = less noise."""
+    batch_size: int = 256
+    utd_ratio: float = 0.05
+    """Gradient updates per collected frame."""
+
+    def validate(self, cfg: TrainConfig) -> None:
+        """Also ``batch_size`` within the replay buffer and a positive ``utd_ratio``."""
+        super().validate(cfg)
+        size = cfg.replay_buffer.size
+        require(
+            1 <= self.batch_size <= size,
+            "algo.batch_size",
+            self.batch_size,
+            f"in [1, replay_buffer.size={size}]",
+        )
+        require(self.utd_ratio > 0, "algo.utd_ratio", self.utd_ratio, "> 0")
+
+
+@dataclass
+class PpoSpec(AlgoSpec):
+    """``algo=ppo``: TorchRL ``ClipPPOLoss`` with GAE, epochs over each collected batch."""
+
+    name: str = "ppo"
+    batch_size: int = 1024
+    clip_epsilon: float = 0.2
+    gae_lambda: float = 0.95
+    ppo_epochs: int = 4
+    entropy_coef: float = 0.001
+
+    def validate(self, cfg: TrainConfig) -> None:
+        """Also ``batch_size`` within a collected batch, and the clip, GAE and epoch ranges."""
+        super().validate(cfg)
+        pool = cfg.collector.frames_per_batch
+        require(
+            1 <= self.batch_size <= pool,
+            "algo.batch_size",
+            self.batch_size,
+            f"in [1, collector.frames_per_batch={pool}]",
+        )
+        require(0 < self.clip_epsilon < 1, "algo.clip_epsilon", self.clip_epsilon, "in (0, 1)")
+        require(0 < self.gae_lambda <= 1, "algo.gae_lambda", self.gae_lambda, "in (0, 1]")
+        require(self.ppo_epochs >= 1, "algo.ppo_epochs", self.ppo_epochs, ">= 1")
+
+
+ALGO_SPECS: dict[str, type[AlgoSpec]] = {"sac": SacSpec, "ppo": PpoSpec}
+"""``algo.name`` -> its spec (the YAML group ``algo`` has one file per entry)."""
+
+
+@dataclass
+class ModelSpec:
+    """YAML group ``model``: hidden layer sizes and activation of the actor and critic MLPs."""
+
+    hidden: list[int] = field(default_factory=lambda: [128, 128])
+    activation: str = "relu"
+
+
+@dataclass
+class CollectorSpec:
+    """YAML group ``collector``: batched envs and the frame budget (env steps, all envs).
+
+    ``init_random_frames`` matters to SAC only: PPO acts from the first frame.
+    """
+
+    num_envs: int = 64
+    frames_per_batch: int = 1024
+    total_frames: int = 200_000
+    init_random_frames: int = 5000
+    workers: int = 1
+    """Collector processes (torchrl ``MultiSyncCollector`` when > 1), num_envs split evenly."""
+
+
+@dataclass
+class ReplayBufferSpec:
+    """YAML group ``replay_buffer``: capacity in transitions (SAC; PPO keeps none)."""
+
+    size: int = 300_000
+
+
+@dataclass
+class OptimSpec:
+    """YAML group ``optim``: Adam learning rate and weight decay of the networks."""
+
+    lr: float = 3e-4
+    weight_decay: float = 0.0
+
+
+@dataclass
+class LoggerSpec:
+    """YAML group ``logger``: the TorchRL logger that mirrors train.csv."""
+
+    backend: str = "csv"
+    """csv | tensorboard | wandb | mlflow (torchrl loggers; the latter need their package)."""
+
+
+@dataclass
+class TrainEvalSpec:
+    """YAML key ``eval`` (group ``train_eval``): the periodic and the final evaluation.
+
+    Every ``interval_frames`` the actor flies ``episodes`` per scenario of ``scenarios``; the
+    first scenario scores ``best_policy.pt``. After training, ``rlctl eval`` flies the
+    ``final_controllers`` on the ``final_scenarios``.
+    """
+
+    interval_frames: int = 50_000
+    episodes: int = 100
+    scenarios: list[str] = field(default_factory=lambda: ["spawn_ahead", "catch_up"])
+    final_episodes: int = 500
+    final_scenarios: list[str] = field(
+        default_factory=lambda: ["catch_up", "spawn_ahead", "full_trajectory"]
+    )
+    final_controllers: list[str] = field(default_factory=lambda: ["rl", "proportional", "pursuit"])
+
+
+@dataclass
+class TrainConfig:
+    """``rlctl train``: one field per YAML group; a policy file stores it as YAML."""
+
+    env: EnvSpec = field(default_factory=EnvSpec)
+    reward: RewardSpec = field(default_factory=RewardSpec)
+    control: ControlSpec = field(default_factory=ControlSpec)
+    safeguards: SafeguardSpec = field(default_factory=SafeguardSpec)
+    scenario: dict[str, ScenarioSpec] = field(default_factory=dict)
+    train_scenario: str = "train"
+    variant: VariantSpec = field(default_factory=VariantSpec)
+    algo: AlgoSpec = field(default_factory=AlgoSpec)
+    """Typed as the base so that ``algo=ppo`` can replace the SAC default (Hydra merge)."""
+    model: ModelSpec = field(default_factory=ModelSpec)
+    collector: CollectorSpec = field(default_factory=CollectorSpec)
+    replay_buffer: ReplayBufferSpec = field(default_factory=ReplayBufferSpec)
+    optim: OptimSpec = field(default_factory=OptimSpec)
+    logger: LoggerSpec = field(default_factory=LoggerSpec)
+    eval: TrainEvalSpec = field(default_factory=TrainEvalSpec)
+    seed: int = 0
+    checkpoint_interval: int = 20_000
+    """Frames between two checkpoints."""
+    resume: str | None = None
+    """A run directory to continue."""
+    progress: bool = True
+    zigzag_threshold: float = 5.0
+
+
+def validate_train(cfg: TrainConfig) -> None:
+    """The physics, the scenarios, the collector shapes and the algorithm's own fields."""
+    validate_env(cfg.env)
+    validate_scenarios(cfg.scenario, cfg.env)
+    validate_control(cfg.control)
+    names = sorted(cfg.scenario)
+    require(
+        cfg.train_scenario in cfg.scenario, "train_scenario", cfg.train_scenario, f"one of {names}"
+    )
+    for key in ("eval.scenarios", "eval.final_scenarios"):
+        for name in getattr(cfg.eval, key.split(".")[1]):
+            require(name in cfg.scenario, key, name, f"one of {names}")
+    require(cfg.algo.name in ALGO_SPECS, "algo.name", cfg.algo.name, f"one of {list(ALGO_SPECS)}")
+    require(
+        not cfg.variant.heading_only or cfg.variant.safeguards,
+        "variant.heading_only",
+        True,
+        "only with variant.safeguards=true (the speed safeguard sets the speed)",
+    )
+    _validate_collector(cfg.collector)
+    cfg.algo.validate(cfg)
+    require(cfg.optim.lr > 0, "optim.lr", cfg.optim.lr, "> 0")
+    require(len(cfg.model.hidden) >= 1, "model.hidden", cfg.model.hidden, "at least one layer")
+    require(
+        cfg.model.activation in ACTIVATIONS,
+        "model.activation",
+        cfg.model.activation,
+        f"one of {sorted(ACTIVATIONS)}",
+    )
+    require(
+        cfg.logger.backend in LOGGER_BACKENDS,
+        "logger.backend",
+        cfg.logger.backend,
+        ", ".join(LOGGER_BACKENDS),
+    )
+    require(cfg.checkpoint_interval >= 1, "checkpoint_interval", cfg.checkpoint_interval, ">= 1")
+
+
+def _validate_collector(c: CollectorSpec) -> None:
+    for key in ("num_envs", "frames_per_batch", "total_frames"):
+        require(getattr(c, key) >= 1, f"collector.{key}", getattr(c, key), ">= 1")
+    require(c.workers >= 1, "collector.workers", c.workers, ">= 1")
+    require(
+        c.num_envs % c.workers == 0,
+        "collector.num_envs",
+        c.num_envs,
+        f"a multiple of collector.workers={c.workers}",
+    )
+    require(
+        c.frames_per_batch % c.num_envs == 0,
+        "collector.frames_per_batch",
+        c.frames_per_batch,
+        f"a multiple of collector.num_envs={c.num_envs}",
+    )
+
+
+ACTIVATIONS = ("relu", "tanh", "elu")
+LOGGER_BACKENDS = ("csv", "tensorboard", "wandb", "mlflow")
+
+
+def eval_config_for(
+    cfg: TrainConfig, scenarios, controllers, episodes: int, record: int = 0
+) -> EvalConfig:
+    """The evaluation of a training run: its own physics, controllers and scenarios."""
+    return EvalConfig(
+        env=cfg.env,
+        control=cfg.control,
+        safeguards=cfg.safeguards,
+        reward=cfg.reward,
+        scenario=cfg.scenario,
+        scenarios=list(scenarios),
+        controllers=list(controllers),
+        episodes=episodes,
+        seed=cfg.seed,
+        zigzag_threshold=cfg.zigzag_threshold,
+        record=RecordSpec(episodes=record),
+        progress=False,
+    )
