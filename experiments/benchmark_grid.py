@@ -1,4 +1,4 @@
-"""Benchmark of the discretized policy (issue C): one decision, the C lookup, the analysis.
+"""Benchmark of the discretized policy: one decision, the C lookup, the analysis.
 
     .venv/bin/python experiments/benchmark_grid.py [--policy PATH] [--out FILE]
 

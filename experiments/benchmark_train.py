@@ -1,4 +1,4 @@
-"""Training speed (issue B): our TorchRL loop against Stable-Baselines3 SAC, same task.
+"""Training speed: our TorchRL loop against Stable-Baselines3 SAC, same task.
 
     .venv/bin/pip install -c constraints.txt -e ".[bench]"     # SB3, benchmark only
     .venv/bin/python experiments/benchmark_train.py [--sb3-budget SECONDS]
@@ -39,8 +39,7 @@ from rlctl.evaluate.runner import evaluate
 from rlctl.policies.learned import rl_controller
 from rlctl.policies.networks import make_actor
 from rlctl.schema.store import register_schemas
-from rlctl.schema.train import TrainConfig
-from rlctl.schema.train import eval_config_for as eval_config
+from rlctl.schema.train import TrainConfig, eval_config_for
 from rlctl.train.algorithm import make_algorithm
 from rlctl.train.builders import make_collector, make_train_env
 from rlctl.train.loop import train
@@ -126,7 +125,7 @@ def collect_rate(cfg: TrainConfig, actor, batches: int = 8) -> float:
 
 
 def proportional_speed(cfg: TrainConfig) -> float:
-    rows, _ = evaluate(eval_config(cfg, ["spawn_ahead"], ["proportional"], EVAL_EPISODES))
+    rows, _ = evaluate(eval_config_for(cfg, ["spawn_ahead"], ["proportional"], EVAL_EPISODES))
     return summarize(rows)["spawn_ahead"]["proportional"]["mean_approach_speed"]
 
 
@@ -190,7 +189,7 @@ def sb3_to_threshold(cfg: TrainConfig, threshold: float, budget: float, every: f
                 return True
             self.next += every
             t = time.perf_counter()
-            ecfg = eval_config(cfg, ["spawn_ahead"], ["rl"], EVAL_EPISODES)
+            ecfg = eval_config_for(cfg, ["spawn_ahead"], ["rl"], EVAL_EPISODES)
             rows, _ = evaluate(ecfg, {"rl": lambda s, seed: controller})
             s = summarize(rows)["spawn_ahead"]["rl"]
             evals.append((elapsed, self.num_timesteps, s["mean_approach_speed"], s["compliant"]))
@@ -211,34 +210,9 @@ def sb3_to_threshold(cfg: TrainConfig, threshold: float, budget: float, every: f
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--ours-frames", type=int, default=61_440)
-    parser.add_argument("--ours-seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--sb3-budget", type=float, default=600.0)
-    parser.add_argument("--sb3-eval-every", type=float, default=20.0)
-    parser.add_argument("--out", default=str(RESULTS))
-    args = parser.parse_args()
-    cfg = train_config(
-        f"collector.total_frames={args.ours_frames}",
-        "eval.interval_frames=5120",
-        f"eval.episodes={EVAL_EPISODES}",
-        "eval.final_episodes=100",
-        "eval.final_scenarios=[spawn_ahead]",
-        "eval.final_controllers=[rl,proportional]",
-        *TUNED,
-    )
-    prop = proportional_speed(cfg)
+def report(args, cfg, prop, rates, per_seed, ours, sb3) -> list[str]:
+    """benchmark_train.md: the side-by-side table, per-seed times, our loop in isolation."""
     threshold = 1.5 * prop
-    rates = update_rates(cfg)
-    per_seed = {}
-    for seed in args.ours_seeds:
-        with tempfile.TemporaryDirectory() as tmp:
-            seeded = replace(cfg, seed=seed)  # its evals run that seed's episodes, so does PROP
-            seed_threshold = 1.5 * proportional_speed(seeded)
-            per_seed[seed] = ours_to_threshold(seeded, seed_threshold, Path(tmp) / "run")
-    ours = per_seed.get(cfg.seed) or next(iter(per_seed.values()))
-    sb3 = sb3_to_threshold(cfg, threshold, args.sb3_budget, args.sb3_eval_every)
 
     def fmt(x, unit="", digits=0):
         return "not reached" if x is None else f"{x:.{digits}f}{unit}"
@@ -252,7 +226,7 @@ def main() -> None:
             else "n/a"
         )
     )
-    lines = [
+    return [
         "# Training speed: rlctl (TorchRL) vs Stable-Baselines3 SAC",
         "",
         f"Command: `.venv/bin/python experiments/benchmark_train.py --ours-frames "
@@ -310,6 +284,38 @@ def main() -> None:
         + "; ".join(f"{t:.0f} s, {n}, {v:.1f}, {c}" for t, n, v, c in sb3["evals"]),
         "",
     ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--ours-frames", type=int, default=61_440)
+    parser.add_argument("--ours-seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--sb3-budget", type=float, default=600.0)
+    parser.add_argument("--sb3-eval-every", type=float, default=20.0)
+    parser.add_argument("--out", default=str(RESULTS))
+    args = parser.parse_args()
+    cfg = train_config(
+        f"collector.total_frames={args.ours_frames}",
+        "eval.interval_frames=5120",
+        f"eval.episodes={EVAL_EPISODES}",
+        "eval.final_episodes=100",
+        "eval.final_scenarios=[spawn_ahead]",
+        "eval.final_controllers=[rl,proportional]",
+        *TUNED,
+    )
+    prop = proportional_speed(cfg)
+    threshold = 1.5 * prop
+    rates = update_rates(cfg)
+    per_seed = {}
+    for seed in args.ours_seeds:
+        with tempfile.TemporaryDirectory() as tmp:
+            seeded = replace(cfg, seed=seed)  # its evals run that seed's episodes, so does PROP
+            seed_threshold = 1.5 * proportional_speed(seeded)
+            per_seed[seed] = ours_to_threshold(seeded, seed_threshold, Path(tmp) / "run")
+    ours = per_seed.get(cfg.seed) or next(iter(per_seed.values()))
+    sb3 = sb3_to_threshold(cfg, threshold, args.sb3_budget, args.sb3_eval_every)
+
+    lines = report(args, cfg, prop, rates, per_seed, ours, sb3)
     Path(args.out).write_text("\n".join(lines))
     print("\n".join(lines))
 

@@ -7,23 +7,65 @@ plain argparse arguments.
 from __future__ import annotations
 
 import contextlib
+import functools
+import os
 import sys
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import HydraException
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from rlctl.analysis import job as analysis_jobs
 from rlctl.apps import view
+from rlctl.apps.preflight import lock_run_dir, preflight
 from rlctl.apps.reproduce import run_reproduce
 from rlctl.apps.sweep import record_failure
 from rlctl.compare import job as compare_job
 from rlctl.evaluate.job import run_eval
+from rlctl.policies.files import ArtifactError
+from rlctl.schema.checks import ConfigError
 from rlctl.schema.store import register_schemas
 from rlctl.schema.train import validate_train
 from rlctl.train.loop import train
+
+USER_ERRORS = (ConfigError, ArtifactError, HydraException, OmegaConfBaseException)
+"""A bad value, key or file: the user's to fix, reported in one line (exit status 2)."""
+
+
+def _one_line(err: BaseException) -> str:
+    """The error's first line, and its cause's (Hydra wraps OmegaConf's key/type errors)."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    text = lines[0] if lines else type(err).__name__
+    cause = err.__cause__
+    if cause is not None and str(cause).strip():
+        text += f": {str(cause).strip().splitlines()[0]}"
+    return text
+
+
+def user_errors(command: str):
+    """Report ``USER_ERRORS`` as ``rlctl <command>: error: ...`` and exit 2, no traceback.
+
+    ``HYDRA_FULL_ERROR=1`` lets them through with their traceback, for debugging.
+    """
+
+    def wrap(fn):
+        @functools.wraps(fn)
+        def run(*args, **kwargs):
+            try:
+                return fn(*args, **kwargs)
+            except USER_ERRORS as err:
+                if os.environ.get("HYDRA_FULL_ERROR") == "1":
+                    raise
+                print(f"rlctl {command}: error: {_one_line(err)}", file=sys.stderr)
+                raise SystemExit(2) from None
+
+        return run
+
+    return wrap
 
 
 def _run_dir() -> Path:
@@ -52,7 +94,7 @@ def train_app(cfg: DictConfig) -> float:
         summary = train(train_cfg, run_dir)
     except Exception as err:
         if HydraConfig.get().mode != RunMode.MULTIRUN:
-            raise
+            raise  # reported by user_errors (a bad value or file) or with its traceback
         record_failure(run_dir, err)
         print(f"job {HydraConfig.get().job.num} failed: {err}", file=sys.stderr)
         return float("nan")
@@ -83,7 +125,7 @@ USAGE = (
     "       rlctl compare SWEEP_DIR [RUN_DIR ...] | rlctl view RUN_DIR [--web]"
 )
 RENAMED = {
-    "env.num_envs": "batch_size (rlctl eval) or collector.num_envs (rlctl train)",
+    "env.num_envs": "batch_size (rlctl eval, reproduce) or eval.batch_size (rlctl train)",
     "safeguards.margin": "control.cone_margin (one cone for PROPORTIONAL and the safeguard)",
 }
 """Keys that were renamed: an override of the old name fails with this hint."""
@@ -94,7 +136,7 @@ def renamed_key(overrides: list[str]) -> str | None:
     for item in overrides:
         key = item.split("=", 1)[0].lstrip("+~")
         if key in RENAMED:
-            return f"rlctl: error: {key} was renamed: use {RENAMED[key]}"
+            return f"{key} was renamed: use {RENAMED[key]}"
     return None
 
 
@@ -124,12 +166,15 @@ def main(argv: list[str] | None = None) -> None:
     command, rest = args[0], args[1:]
     message = renamed_key(rest)
     if message:
-        raise SystemExit(message)
+        print(f"rlctl {command}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
     if command == "reproduce":  # the documented short form
         rest = ["quick=true" if a == "--quick" else a for a in rest]
     register_schemas()
+    rest = user_errors(command)(preflight)(command, rest)
+    user_errors(command)(lock_run_dir)(rest)
     with _argv([f"rlctl {command}", *rest]):
-        COMMANDS[command]()
+        user_errors(command)(COMMANDS[command])()
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 import rlctl
 from rlctl.evaluate.job import to_eval_config
@@ -43,6 +44,12 @@ torch.set_num_threads(2)
 def compose_raw(overrides=()):
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         return compose("eval", overrides=list(overrides))
+
+
+def train_config(*overrides):
+    """A ``TrainConfig`` from the shipped YAML plus overrides (not validated)."""
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        return OmegaConf.to_object(compose("train", overrides=["progress=false", *overrides]))
 
 
 def eval_config(*overrides):

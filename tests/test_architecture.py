@@ -17,7 +17,9 @@ def test_layers_import_only_downward_and_no_cycles():
 
 
 def _sources():
-    return sorted((ROOT / "rlctl").rglob("*.py"))
+    return sorted(
+        p for d in ("rlctl", "experiments", "hydra_plugins") for p in (ROOT / d).rglob("*.py")
+    )
 
 
 def test_no_function_over_80_lines_and_no_file_over_400():
@@ -37,7 +39,7 @@ def test_no_function_over_80_lines_and_no_file_over_400():
 def test_imports_inside_functions_say_why():
     """An import inside a function avoids a heavy optional dependency, and says so."""
     unexplained = []
-    for path in _sources():
+    for path in sorted((ROOT / "rlctl").rglob("*.py")):
         lines = path.read_text().splitlines()
         for node in ast.walk(ast.parse("\n".join(lines))):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):

@@ -135,6 +135,7 @@ def _run(*args, cwd):
     return subprocess.run([RLCTL, *args], cwd=cwd, capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow  # four CLI commands end to end
 def test_cli_discretize_eval_analyze_export(tmp_path):
     grid_args = ["grid.dx=3000", "grid.dy=3000", "grid.dtheta=15"]
     disc = _run(

@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 import torch
 
 from rlctl.evaluate.report import summarize
@@ -11,6 +12,7 @@ from rlctl.sim.physics import closing_speed_bound
 from .conftest import eval_config
 
 
+@pytest.mark.slow  # a sampling MPC over every step of 32 episodes: minutes on 2 cores
 def test_optimal_respects_and_approaches_the_analytic_bounds():
     cfg = eval_config(
         "controllers=[optimal,proportional]",

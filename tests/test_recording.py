@@ -124,6 +124,31 @@ def test_zigzags_and_violations_match_metrics(evaluation, chunks):
         assert violations == batch.metrics["direction_violations"][k].item()
 
 
+def _zigzags_by_hand(rel_heading_deg, threshold=5.0):
+    """The rule written out plainly: the side flips from beyond +5 deg to beyond -5 deg."""
+    side, rows = 0, []
+    for row, value in enumerate(rel_heading_deg):
+        new = 1 if value > threshold else (-1 if value < -threshold else side)
+        if side != 0 and new != side:
+            rows.append(row)
+        side = new
+    return rows
+
+
+def test_zigzag_points_sit_where_the_heading_flips_sides(evaluation, chunks):
+    cfg, recorded = evaluation
+    _, static = chunks
+    seen = 0
+    for base, batch, k, length in _episodes(recorded):
+        degrees = np.degrees(batch.traces["rel_heading"][: length + 1, k].numpy())
+        rows = _zigzags_by_hand(degrees, cfg.zigzag_threshold)
+        seen += len(rows)
+        (points,) = _column(static[f"{base}/map/zigzags"], "Points2D:positions")
+        drone = batch.traces["drone_pos"][: length + 1, k].numpy()
+        assert np.allclose(np.asarray(points).reshape(-1, 2), drone[rows].reshape(-1, 2))
+    assert seen > 0, "the recorded episodes must zigzag for this test to mean anything"
+
+
 def test_safeguard_events_at_rising_edges(evaluation, chunks):
     _, recorded = evaluation
     temporal, _ = chunks

@@ -7,10 +7,10 @@ from tensordict import TensorDict
 
 from rlctl.analysis.discrete import discretize
 from rlctl.controllers.baselines import proportional_command
-from rlctl.controllers.supervisor import supervised_controller, zone_index
+from rlctl.controllers.supervisor import zone_index
 from rlctl.evaluate.job import run_eval
 from rlctl.policies.files import write_payload
-from rlctl.policies.learned import load_grid
+from rlctl.policies.registry import ControllerContext, make_controller
 from rlctl.schema.checks import ConfigError
 from rlctl.schema.control import ControlSpec, SafeguardSpec
 from rlctl.schema.grid import GridSpec
@@ -70,7 +70,7 @@ def test_bad_maps_are_rejected_with_a_clear_message(spec, message):
 
 def test_a_bad_map_in_the_config_fails_before_work():
     with pytest.raises(ConfigError, match="controller='magic'"):
-        eval_config("supervisor.zones.0.controller=magic", "controllers=[supervised]", "grid=g.pt")
+        eval_config("supervisor.zones.0.controller=magic")
     assert compose_raw(["supervisor=paper"]).supervisor.name == "paper"
 
 
@@ -89,12 +89,12 @@ def test_zone_index_follows_bearing_and_distance():
 
 
 def test_supervised_routes_by_zone_and_off_grid_to_proportional(grid_file):
-    grid = load_grid(grid_file)
     limits, control = FlightLimits(), ControlSpec()
     everywhere = zones(("all", "rl", [-180, 180], [0, None]))
-    controller = supervised_controller(
-        everywhere, grid.actions, grid.spec, limits, control, SafeguardSpec()
+    ctx = ControllerContext(
+        limits, control, SafeguardSpec(), grid=str(grid_file), supervisor=everywhere
     )
+    controller = make_controller("supervised", ctx)
     rel_pos = torch.tensor([[8000.0, 3000.0], [90000.0, 0.0]])  # on the grid / far off it
     td = TensorDict(
         {

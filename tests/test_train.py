@@ -5,9 +5,8 @@ import subprocess
 import time
 
 import pytest
-import torch
 
-from rlctl.policies.files import ArtifactError, read_policy
+from rlctl.policies.files import read_policy
 from rlctl.policies.learned import load_rl_controller
 from rlctl.sim.physics import FlightLimits
 
@@ -70,22 +69,6 @@ def test_eval_runs_a_saved_policy(trained, tmp_path):
     assert "rl" in (tmp_path / "metrics.csv").read_text().splitlines()[1]
 
 
-def test_bad_policy_files_fail_clearly(tmp_path):
-    with pytest.raises(ArtifactError, match="no such file"):
-        read_policy(tmp_path / "missing.pt")
-    truncated = tmp_path / "policy.pt"
-    truncated.write_bytes(b"PK\x03\x04 not really a zip")
-    with pytest.raises(ArtifactError, match="unreadable"):
-        read_policy(truncated)
-    torch.save({"format": "something-else"}, tmp_path / "other.pt")
-    with pytest.raises(ArtifactError, match="expected 'rlctl-policy-1'"):
-        read_policy(tmp_path / "other.pt")
-    empty = tmp_path / "empty_run"
-    empty.mkdir()
-    with pytest.raises(ArtifactError, match="without best_policy.pt"):
-        read_policy(empty)
-
-
 def test_same_seed_same_train_csv(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     _train(a, "collector.total_frames=512", "eval.final_episodes=2")
@@ -113,13 +96,31 @@ def test_sigkill_then_resume_continues_the_curve(tmp_path):
     assert resumed.returncode == 0
     frames = [int(r.split(",")[0]) for r in (run_dir / "train.csv").read_text().splitlines()[1:]]
     assert frames == list(range(256, 4097, 256))  # no gap, no duplicate
+    logged = (run_dir / "logs" / "train" / "scalars" / "updates.csv").read_text().splitlines()
+    assert [int(line.split(",")[0]) for line in logged] == frames  # the logger's too
 
 
-def test_resume_with_other_config_or_nothing_fails_clearly(trained, tmp_path):
-    run = _train(tmp_path / "x", f"resume={trained}", "algo.gamma=0.9", check=False)
-    assert run.returncode != 0 and "config differs" in run.stderr
-    run = _train(tmp_path / "y", f"resume={tmp_path}", check=False)
-    assert run.returncode != 0 and "no checkpoints/latest" in run.stderr
+def test_resume_with_other_config_or_nothing_fails_clearly_and_changes_nothing(trained, tmp_path):
+    record = {p: p.read_bytes() for p in (trained / ".hydra").iterdir()}
+    run = _train(trained, f"resume={trained}", "algo.gamma=0.9", check=False)
+    assert run.returncode == 2 and "config differs" in run.stderr
+    assert "Traceback" not in run.stderr
+    assert {p: p.read_bytes() for p in (trained / ".hydra").iterdir()} == record
+    run = _train(tmp_path, f"resume={tmp_path}", check=False)
+    assert run.returncode == 2 and "no checkpoints/latest" in run.stderr
+    run = _train(tmp_path / "elsewhere", f"resume={trained}", check=False)
+    assert run.returncode == 2 and "the resumed run directory" in run.stderr
+    assert not (tmp_path / "elsewhere").exists()
+
+
+def test_resume_without_a_run_dir_continues_where_it_started(tmp_path):
+    run_dir = tmp_path / "run"
+    _train(run_dir, "collector.total_frames=1024", "checkpoint_interval=512")
+    (run_dir / "policy.pt").unlink()
+    cmd = [RLCTL, "train", *TINY, "checkpoint_interval=512", f"resume={run_dir}"]
+    run = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert (run_dir / "policy.pt").exists() and not (tmp_path / "outputs").exists()
 
 
 def test_ppo_trains_resumes_and_evaluates(tmp_path):

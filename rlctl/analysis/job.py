@@ -15,7 +15,7 @@ from rlctl.analysis.verify import verification_markdown, verify_grid
 from rlctl.output.atomic import atomic_write_text
 from rlctl.policies.files import GRID_FORMAT, file_format, write_payload
 from rlctl.policies.learned import load_grid, load_rl_controller
-from rlctl.policies.registry import ControllerContext, make_controller
+from rlctl.policies.registry import ControllerContext, builtin_controllers, make_controller
 from rlctl.schema.analysis import (
     AnalyzeConfig,
     DiscretizeConfig,
@@ -24,6 +24,7 @@ from rlctl.schema.analysis import (
     validate_discretize,
     validate_export_c,
 )
+from rlctl.schema.checks import require
 
 
 def resolve_subject(cfg: AnalyzeConfig):
@@ -32,6 +33,8 @@ def resolve_subject(cfg: AnalyzeConfig):
     A built-in controller flies ``cfg.env`` physics; a policy or grid file its own.
     """
     if cfg.controller is not None:
+        allowed = builtin_controllers()
+        require(cfg.controller in allowed, "controller", cfg.controller, f"one of {allowed}")
         limits = cfg.env.limits()
         ctx = ControllerContext(limits, cfg.control, cfg.safeguards)
         return make_controller(cfg.controller, ctx), limits, None, cfg.controller

@@ -93,7 +93,8 @@ def discover(paths: list[Path]) -> tuple[list[Run], list[str]]:
     for path in paths:
         path = Path(path)
         if not path.is_dir():
-            raise CompareError(f"{path}: no such directory")
+            what = "a file, not a run or sweep directory" if path.exists() else "no such directory"
+            raise CompareError(f"{path}: {what}")
         if _is_run(path):
             runs.append(load_run(path, None))
             continue

@@ -14,11 +14,15 @@ import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 
-from rlctl.controllers.baselines import CONTROLLER_KEYS, Proportional, Pursuit
-from rlctl.controllers.grid import GridLookup
+from rlctl.controllers.baselines import CONTROLLER_KEYS
 from rlctl.controllers.safeguards import safeguard_module
 from rlctl.schema.control import SafeguardSpec
-from rlctl.schema.supervisor import SupervisorSpec, ZoneSpec, zone_bounds
+from rlctl.schema.supervisor import (
+    SupervisorSpec,
+    ZoneSpec,
+    validate_zone_map,
+    zone_bounds,
+)
 
 
 def zone_polygon(zone: ZoneSpec, r_max: float, points: int = 48) -> list[tuple[float, float]]:
@@ -89,21 +93,22 @@ class GridActions(nn.Module):
         return self.lookup(rel_pos, rel_heading)
 
 
+def zone_controllers(spec: SupervisorSpec) -> list[str]:
+    """The controllers the map names, PROPORTIONAL always (it flies off-grid steps)."""
+    used = {z.controller for z in spec.zones} | {"proportional"}
+    return [name for name in ("proportional", "pursuit", "rl") if name in used]
+
+
 def supervised_controller(
     spec: SupervisorSpec,
-    grid_actions: torch.Tensor,
-    grid_spec,
+    modules: dict[str, nn.Module],
     limits,
     control,
     safeguards: SafeguardSpec,
 ):
-    """``supervised``: allocation map over DISCRETE RL and the baselines, safeguards on."""
-    used = {z.controller for z in spec.zones} | {"proportional"}
-    modules = {"proportional": Proportional(limits, control)}
-    if "pursuit" in used:
-        modules["pursuit"] = Pursuit(limits, control)
-    if "rl" in used:
-        modules["rl"] = GridActions(GridLookup(grid_actions, grid_spec))
+    """``supervised``: allocation map over ``modules`` (by zone controller name), then the
+    direction and speed safeguards. ``modules["rl"]`` returns (action, off_grid)."""
+    validate_zone_map(spec)  # a gap would send positions to zone 0's controller
     on = replace(safeguards, direction=True, speed=True)
     return TensorDictSequential(
         TensorDictModule(

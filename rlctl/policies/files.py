@@ -16,6 +16,7 @@ from rlctl.output.atomic import atomic_path
 POLICY_FORMAT = "rlctl-policy-1"
 GRID_FORMAT = "rlctl-grid-1"
 CHECKPOINT_FORMAT = "rlctl-checkpoint-1"
+BUFFER_FORMAT = "rlctl-replay-buffer-1"
 
 
 class ArtifactError(ValueError):
@@ -29,12 +30,20 @@ def read_payload(path: Path, expected_format: str) -> dict:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise ArtifactError(f"{path}: no such file") from None
-    except Exception as err:  # truncated, or not a torch file
-        raise ArtifactError(f"{path}: unreadable ({type(err).__name__}: {err})") from err
+    except Exception as err:  # truncated, not a torch file, or objects that need code
+        raise ArtifactError(f"{path}: unreadable ({_why(err)})") from err
     if not isinstance(payload, dict) or payload.get("format") != expected_format:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
         raise ArtifactError(f"{path}: format {found!r}, expected {expected_format!r}")
     return payload
+
+
+def _why(err: Exception) -> str:
+    """torch's reason, without its advice to retry with ``weights_only=False``: that retry
+    would run whatever code the file carries, which rlctl never does."""
+    if "weights_only" in str(err):
+        return "it holds objects that only running code from the file could rebuild: refused"
+    return f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'no detail'}"
 
 
 def file_format(path: Path) -> str | None:
@@ -51,7 +60,8 @@ def file_format(path: Path) -> str | None:
 
 def write_payload(path: Path, payload: dict) -> None:
     """``torch.save`` atomically; ``payload`` must carry its ``format`` tag."""
-    assert "format" in payload, "every file the tool writes is tagged with its format"
+    if "format" not in payload:
+        raise ValueError("every file rlctl writes carries its format tag")
     with atomic_path(Path(path)) as tmp:
         torch.save(payload, tmp)
 

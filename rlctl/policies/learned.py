@@ -20,6 +20,7 @@ from rlctl.controllers.grid import GRID_KEYS, GridLookup, GridTable
 from rlctl.controllers.learned import action_path, network_controller
 from rlctl.policies.files import GRID_FORMAT, ArtifactError, read_payload, read_policy
 from rlctl.policies.networks import make_actor
+from rlctl.schema.control import ControlSpec
 from rlctl.schema.grid import GridSpec
 from rlctl.schema.train import ALGO_SPECS, TrainConfig
 from rlctl.sim.physics import FlightLimits
@@ -34,23 +35,28 @@ def _upgrade(tree: dict) -> dict:
     """
     tree.get("env", {}).pop("num_envs", None)
     margin = tree.get("safeguards", {}).pop("margin", None)
-    cone = tree.get("control", {}).get("cone_margin", 10.0)
+    cone = tree.get("control", {}).get("cone_margin", ControlSpec.cone_margin)
     if margin is not None and margin != cone:
         raise ArtifactError(
             f"trained with safeguards.margin={margin} != control.cone_margin={cone}: "
             "one cone margin is supported now (control.cone_margin)"
         )
     algo = tree.get("algo", {})
-    spec = ALGO_SPECS.get(algo.get("name", "sac"), ALGO_SPECS["sac"])
+    if algo.get("name", "sac") not in ALGO_SPECS:
+        raise ArtifactError(f"algo.name={algo.get('name')!r}: allowed one of {list(ALGO_SPECS)}")
+    spec = ALGO_SPECS[algo.get("name", "sac")]
     known = set(spec.__dataclass_fields__)
     tree["algo"] = {k: v for k, v in algo.items() if k in known}
     return tree
 
 
-def train_config_from_yaml(config_yaml: str) -> TrainConfig:
-    """The ``TrainConfig`` a policy or grid file was trained with."""
-    tree = _upgrade(OmegaConf.to_container(OmegaConf.create(config_yaml)))
-    spec = ALGO_SPECS.get(tree["algo"].get("name", "sac"), ALGO_SPECS["sac"])
+def train_config_from_yaml(config_yaml: str, source: Path | str = "config") -> TrainConfig:
+    """The ``TrainConfig`` a policy, grid or checkpoint file (``source``) was trained with."""
+    try:
+        tree = _upgrade(OmegaConf.to_container(OmegaConf.create(config_yaml)))
+    except ArtifactError as err:
+        raise ArtifactError(f"{source}: {err}") from None
+    spec = ALGO_SPECS[tree["algo"].get("name", "sac")]
     merged = OmegaConf.merge(
         OmegaConf.structured(TrainConfig),
         {"algo": OmegaConf.structured(spec)},
@@ -81,8 +87,11 @@ def rl_controller(
 def load_actor(path) -> tuple[torch.nn.Module, TrainConfig]:
     """(actor with its trained weights, TrainConfig) from a policy file or run directory."""
     payload = read_policy(path)
-    train_cfg = train_config_from_yaml(payload["config"])
+    train_cfg = train_config_from_yaml(payload["config"], path)
     actor = make_actor(train_cfg)
+    weights = payload["actor"]
+    if not all(torch.isfinite(v).all() for v in weights.values() if v.is_floating_point()):
+        raise ArtifactError(f"{path}: the actor's weights are not all finite numbers (damaged?)")
     try:
         actor.load_state_dict(payload["actor"])
     except RuntimeError as err:
@@ -113,7 +122,7 @@ class DiscretePolicy:
 
     def train_config(self) -> TrainConfig:
         """The ``TrainConfig`` of the policy this grid was discretized from."""
-        return train_config_from_yaml(self.config_yaml)
+        return train_config_from_yaml(self.config_yaml, self.path or "grid file")
 
     def controller(self, limits, control, safeguards, force_safeguards: bool = False):
         """``grid`` (the variant's own action path) or ``grid+safeguards`` (forced on).
@@ -148,6 +157,14 @@ def load_grid(path: Path, expect_variant: str | None = None) -> DiscretePolicy:
         raise ArtifactError(
             f"grid={path}: actions have shape {tuple(grid.actions.shape)}, its grid spec "
             f"needs {(*grid.spec.shape, 2)}"
+        )
+    actions = grid.actions
+    if not (actions.dtype.is_floating_point and torch.isfinite(actions).all()):
+        raise ArtifactError(f"grid={path}: its actions are not all finite numbers (damaged?)")
+    if actions.abs().max() > 1.0:
+        raise ArtifactError(
+            f"grid={path}: actions up to {float(actions.abs().max()):g} in magnitude; "
+            "allowed the normalized action box [-1, 1]"
         )
     if expect_variant is not None and grid.variant["name"] != expect_variant:
         raise ArtifactError(

@@ -26,9 +26,10 @@ from rlctl.controllers.baselines import (
     Pursuit,
     RandomController,
 )
+from rlctl.controllers.grid import GridLookup
 from rlctl.controllers.optimal import Optimal
 from rlctl.controllers.safeguards import with_safeguards
-from rlctl.controllers.supervisor import supervised_controller
+from rlctl.controllers.supervisor import GridActions, supervised_controller, zone_controllers
 from rlctl.policies.files import ArtifactError
 from rlctl.policies.learned import DiscretePolicy, load_actor, load_grid, rl_controller
 from rlctl.schema.checks import ConfigError, require
@@ -101,18 +102,22 @@ def _rl(ctrl: Controllers, scenario, seed, safeguards):
 
 
 def _grid(ctrl: Controllers, scenario, seed, safeguards):
-    grid = ctrl.grid()
-    grid_cfg = grid.train_config()
+    grid, grid_cfg = ctrl.grid(), ctrl.grid_config()
     return grid.controller(
         ctrl.ctx.limits, grid_cfg.control, grid_cfg.safeguards, force_safeguards=bool(safeguards)
     )
 
 
 def _supervised(ctrl: Controllers, scenario, seed, safeguards):
+    """Each zone's controller resolved here: ``rl`` = the grid's lookup, the rest the laws."""
     ctx, grid = ctrl.ctx, ctrl.grid()
-    return supervised_controller(
-        ctx.supervisor, grid.actions, grid.spec, ctx.limits, ctx.control, ctx.safeguards
-    )
+    modules = {
+        name: GridActions(GridLookup(grid.actions, grid.spec))
+        if name == "rl"
+        else LAWS[name](ctx, seed)
+        for name in zone_controllers(ctx.supervisor)
+    }
+    return supervised_controller(ctx.supervisor, modules, ctx.limits, ctx.control, ctx.safeguards)
 
 
 def _optimal(ctrl: Controllers, scenario: ScenarioSpec, seed, safeguards):
@@ -121,10 +126,15 @@ def _optimal(ctrl: Controllers, scenario: ScenarioSpec, seed, safeguards):
     return TensorDictModule(module, in_keys=CONTROLLER_KEYS, out_keys=["action"])
 
 
+LAWS = {
+    "proportional": lambda ctx, seed: Proportional(ctx.limits, ctx.control),
+    "pursuit": lambda ctx, seed: Pursuit(ctx.limits, ctx.control),
+    "random": lambda ctx, seed: RandomController(seed),
+}
+"""The hand-written laws as plain modules on the controller keys."""
+
 REGISTRY: dict[str, Entry] = {
-    "proportional": Entry(_baseline(lambda ctx, seed: Proportional(ctx.limits, ctx.control))),
-    "pursuit": Entry(_baseline(lambda ctx, seed: Pursuit(ctx.limits, ctx.control))),
-    "random": Entry(_baseline(lambda ctx, seed: RandomController(seed))),
+    **{name: Entry(_baseline(make)) for name, make in LAWS.items()},
     "rl": Entry(_rl, needs="policy"),
     "grid": Entry(_grid, needs="grid"),
     "supervised": Entry(_supervised, needs="grid", safeguardable=False),
@@ -141,6 +151,16 @@ def known_controllers() -> list[str]:
     return names
 
 
+def builtin_controllers() -> list[str]:
+    """The names that need no file and fly any scenario: the laws, ``+safeguards`` forms."""
+    return [
+        n
+        for n in known_controllers()
+        if REGISTRY[n.partition("+")[0]].needs is None
+        and REGISTRY[n.partition("+")[0]].safeguardable
+    ]
+
+
 def _parse(name: str) -> tuple[Entry, bool]:
     base, plus, suffix = name.partition("+")
     entry = REGISTRY.get(base)
@@ -152,6 +172,8 @@ def _parse(name: str) -> tuple[Entry, bool]:
 def check_controller_names(names: list[str], policy: str | None, grid: str | None) -> None:
     """A non-empty list of known names, and the files they need named (none is opened)."""
     require(len(names) > 0, "controllers", names, f"a non-empty list of {known_controllers()}")
+    for name in names:  # every name, before the files
+        _parse(name)
     _check_needs(names, policy, grid)
 
 
@@ -181,6 +203,7 @@ class Controllers:
             variant = self.actor()[1].variant.name
         if "grid" in needs:
             self._grid = load_grid(ctx.grid, expect_variant=variant)
+            self._grid_cfg = self._grid.train_config()  # checked here, once, before any work
 
     def actor(self):
         """(actor, TrainConfig) of ``policy=``, loaded on first use."""
@@ -193,6 +216,11 @@ class Controllers:
         if self._grid is None:
             raise ArtifactError("grid: no grid file loaded")
         return self._grid
+
+    def grid_config(self):
+        """The ``TrainConfig`` of the policy the grid was discretized from."""
+        self.grid()
+        return self._grid_cfg
 
     def make(self, name: str, scenario: ScenarioSpec, seed: int = 0):
         """The policy ``name`` for one batch of ``scenario`` episodes."""

@@ -39,6 +39,9 @@ SAFEGUARD_EVENTS = {
 SWARM_COLOR = (150, 150, 150)
 SET_POINT_COLOR = (90, 200, 120)
 ZIGZAG_COLOR = (255, 160, 0)
+ZONE_COLORS = {"rl": (40, 120, 230), "proportional": (90, 200, 120), "pursuit": (230, 150, 40)}
+"""Supervisor zones by controller, in the recordings and the PNG allocation map alike."""
+OTHER_ZONE_COLOR = (120, 120, 120)
 LINE_RADIUS = rr.components.Radius.ui_points(1.5)
 SERIES_VIEWS = {
     "distance": "distance to set point (m)",

@@ -22,7 +22,13 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from rlctl.output.recording import NORTH_UP, open_recording
-from rlctl.record.episode import SERIES_VIEWS, Episode, log_episode
+from rlctl.record.episode import (
+    OTHER_ZONE_COLOR,
+    SERIES_VIEWS,
+    ZONE_COLORS,
+    Episode,
+    log_episode,
+)
 
 CONTROLLER_COLORS = [
     (66, 135, 245),
@@ -32,7 +38,6 @@ CONTROLLER_COLORS = [
     (230, 200, 50),
     (240, 120, 200),
 ]
-ZONE_COLORS = {"rl": (40, 120, 230), "proportional": (90, 200, 120), "pursuit": (230, 150, 40)}
 
 
 def episode_path(scenario: str, controller: str, episode: int) -> str:
@@ -79,7 +84,7 @@ def log_allocation_map(rec: rr.RecordingStream, zones: list[tuple[str, str, list
             f"/supervisor/map/{name}",
             rr.LineStrips2D(
                 [outline],
-                colors=ZONE_COLORS.get(controller, (120, 120, 120)),
+                colors=ZONE_COLORS.get(controller, OTHER_ZONE_COLOR),
                 labels=[f"{name}: {controller}"],
                 radii=rr.components.Radius.ui_points(2.0),
             ),

@@ -7,8 +7,7 @@ import math
 from pathlib import Path
 
 from rlctl.output.figures import plt, save_figure
-
-ZONE_COLOURS = {"rl": "tab:blue", "proportional": "tab:green", "pursuit": "tab:orange"}
+from rlctl.record.episode import OTHER_ZONE_COLOR, ZONE_COLORS
 
 
 def approach_speed_boxplot(path: Path, rows: list[dict]) -> None:
@@ -69,7 +68,7 @@ def allocation_map(path: Path, zones: list[tuple[str, str, list]], name: str) ->
         xy = [(x / 1000, y / 1000) for x, y in outline]
         ax.fill(
             *zip(*xy, strict=True),
-            color=ZONE_COLOURS.get(controller, "0.6"),
+            color=[c / 255 for c in ZONE_COLORS.get(controller, OTHER_ZONE_COLOR)],
             alpha=0.35,
             label=f"{zone_name}: {controller}",
         )

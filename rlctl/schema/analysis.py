@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from rlctl.schema.checks import require
+from rlctl.schema.checks import check_known_and_finite, require
 from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control
 from rlctl.schema.env import EnvSpec, validate_env
 from rlctl.schema.grid import GridSpec
@@ -70,6 +70,7 @@ class ExportCConfig:
 
 def validate_analyze(cfg: AnalyzeConfig) -> None:
     """One of policy/controller; valid grid, physics, cone, thresholds; slices in [-180, 180]."""
+    check_known_and_finite(cfg)
     given = [k for k in ("policy", "controller") if getattr(cfg, k) is not None]
     require(
         len(given) == 1,
@@ -94,11 +95,13 @@ def validate_analyze(cfg: AnalyzeConfig) -> None:
 
 def validate_discretize(cfg: DiscretizeConfig) -> None:
     """A policy to discretize and a valid grid."""
+    check_known_and_finite(cfg)
     require(cfg.policy is not None, "policy", cfg.policy, "a policy file or run directory")
     cfg.grid.validate()
 
 
 def validate_export_c(cfg: ExportCConfig) -> None:
     """A grid file and a ``prefix`` that is a C identifier."""
+    check_known_and_finite(cfg)
     require(cfg.grid is not None, "grid", cfg.grid, "a grid file from rlctl discretize")
     require(cfg.prefix.isidentifier(), "prefix", cfg.prefix, "a C identifier")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from rlctl.schema.checks import require
+from rlctl.schema.checks import check_known_and_finite, require
 from rlctl.schema.control import (
     ControlSpec,
     OptimalSpec,
@@ -57,6 +57,7 @@ class EvalConfig:
 
 def validate_eval(cfg: EvalConfig) -> None:
     """Everything but the controller names, which the controller registry checks."""
+    check_known_and_finite(cfg)
     validate_env(cfg.env)
     validate_scenarios(cfg.scenario, cfg.env)
     known = sorted(cfg.scenario)
@@ -64,8 +65,7 @@ def validate_eval(cfg: EvalConfig) -> None:
     for name in cfg.scenarios:
         require(name in cfg.scenario, "scenarios", name, f"one of {known}")
     validate_control(cfg.control)
-    if "supervised" in cfg.controllers:  # the map matters only to that controller
-        validate_zone_map(cfg.supervisor)
+    validate_zone_map(cfg.supervisor)
     validate_optimal(cfg.optimal)
     require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
     require(cfg.batch_size >= 1, "batch_size", cfg.batch_size, ">= 1")

@@ -30,12 +30,20 @@ class ZoneSpec:
     distance: list[float | None] = field(default_factory=lambda: [0.0, None])
 
 
+def default_zones() -> list[ZoneSpec]:
+    """DISCRETE RL inside the policy's domain (28 km), PROPORTIONAL out of bound."""
+    return [
+        ZoneSpec("domain", "rl", [-180.0, 180.0], [0.0, 28000.0]),
+        ZoneSpec("out_of_bound", "proportional", [-180.0, 180.0], [28000.0, None]),
+    ]
+
+
 @dataclass
 class SupervisorSpec:
-    """The allocation map: a name and its zones."""
+    """The allocation map: a name and its zones (``supervisor=paper`` for the paper's)."""
 
     name: str = "default"
-    zones: list[ZoneSpec] = field(default_factory=list)
+    zones: list[ZoneSpec] = field(default_factory=default_zones)
 
 
 def zone_bounds(zone: ZoneSpec) -> tuple[float, float, float, float]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from rlctl.schema.checks import require
+from rlctl.schema.checks import check_known_and_finite, require
 from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control
 from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenarios
 from rlctl.schema.eval import EvalConfig, RecordSpec
@@ -148,6 +148,8 @@ class TrainEvalSpec:
 
     interval_frames: int = 50_000
     episodes: int = 100
+    batch_size: int = 1024
+    """Evaluation episodes simulated in one batch (periodic and final)."""
     scenarios: list[str] = field(default_factory=lambda: ["spawn_ahead", "catch_up"])
     final_episodes: int = 500
     final_scenarios: list[str] = field(
@@ -186,6 +188,7 @@ class TrainConfig:
 
 def validate_train(cfg: TrainConfig) -> None:
     """The physics, the scenarios, the collector shapes and the algorithm's own fields."""
+    check_known_and_finite(cfg)
     validate_env(cfg.env)
     validate_scenarios(cfg.scenario, cfg.env)
     validate_control(cfg.control)
@@ -203,7 +206,15 @@ def validate_train(cfg: TrainConfig) -> None:
         True,
         "only with variant.safeguards=true (the speed safeguard sets the speed)",
     )
+    require(
+        isinstance(cfg.algo, ALGO_SPECS[cfg.algo.name]),
+        "algo",
+        type(cfg.algo).__name__,
+        f"the spec of algo.name={cfg.algo.name!r}: {ALGO_SPECS[cfg.algo.name].__name__}",
+    )
     _validate_collector(cfg.collector)
+    for key in ("episodes", "final_episodes", "batch_size"):
+        require(getattr(cfg.eval, key) >= 1, f"eval.{key}", getattr(cfg.eval, key), ">= 1")
     cfg.algo.validate(cfg)
     require(cfg.optim.lr > 0, "optim.lr", cfg.optim.lr, "> 0")
     require(len(cfg.model.hidden) >= 1, "model.hidden", cfg.model.hidden, "at least one layer")
@@ -257,6 +268,7 @@ def eval_config_for(
         scenarios=list(scenarios),
         controllers=list(controllers),
         episodes=episodes,
+        batch_size=cfg.eval.batch_size,
         seed=cfg.seed,
         zigzag_threshold=cfg.zigzag_threshold,
         record=RecordSpec(episodes=record),

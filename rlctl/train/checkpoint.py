@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import torch
+from omegaconf import OmegaConf
 
 from rlctl.output.atomic import atomic_write_text
 from rlctl.policies.files import (
@@ -23,6 +26,8 @@ from rlctl.policies.files import (
     read_payload,
     write_payload,
 )
+from rlctl.policies.learned import train_config_from_yaml
+from rlctl.schema.train import TrainConfig
 
 KEEP = 2
 """Checkpoints kept on disk: the newest and the one before it."""
@@ -49,19 +54,66 @@ def save_checkpoint(run_dir: Path, frames: int, state: dict, dump_buffer) -> Pat
 
 
 def latest_checkpoint(run_dir: Path) -> Path | None:
-    """The checkpoint ``checkpoints/latest`` points at, or None before the first."""
-    pointer = run_dir / "checkpoints" / "latest"
+    """The checkpoint ``checkpoints/latest`` points at, or None before the first.
+
+    A pointer to a missing or unreadable checkpoint falls back to the newest intact one,
+    and says so on stderr: the run loses frames, not itself.
+    """
+    root = run_dir / "checkpoints"
+    pointer = root / "latest"
     if not pointer.exists():
         return None
-    path = run_dir / "checkpoints" / pointer.read_text().strip()
-    if not (path / "state.pt").exists():
-        raise ArtifactError(f"{pointer} points at {path}, which holds no state.pt")
-    return path
+    path = root / pointer.read_text().strip()
+    if _intact(path):
+        return path
+    for older in sorted(
+        (p for p in root.iterdir() if p.is_dir() and p.name.isdigit()), reverse=True
+    ):
+        if _intact(older):
+            print(
+                f"warning: {pointer} points at {path}, which is damaged; resuming from {older}",
+                file=sys.stderr,
+            )
+            return older
+    raise ArtifactError(
+        f"{pointer} points at {path}, which is damaged, and no older checkpoint is whole"
+    )
+
+
+def _intact(path: Path) -> bool:
+    try:
+        load_checkpoint(path)
+    except ArtifactError:
+        return False
+    return True
+
+
+def resume_from(run_dir: Path, config_yaml: str) -> tuple[Path, dict]:
+    """(checkpoint path, its state) to continue ``run_dir`` with a run of ``config_yaml``.
+
+    Refuses a directory without checkpoints and a config other than the one it was run with.
+    """
+    path = latest_checkpoint(Path(run_dir))
+    if path is None:
+        raise ArtifactError(f"resume={run_dir}: no checkpoints/latest in it")
+    state = load_checkpoint(path)
+    # compare as today's schema writes it: a run from before a schema change still resumes
+    if run_config_yaml(train_config_from_yaml(state["config"], path)) != config_yaml:
+        raise ArtifactError(
+            f"resume={run_dir}: its config differs from this run's; resume with the "
+            "same overrides (see its .hydra/overrides.yaml)"
+        )
+    return path, state
 
 
 def load_checkpoint(path: Path) -> dict:
     """The ``state.pt`` payload of checkpoint directory ``path`` (see ``save_checkpoint``)."""
     return read_payload(path / "state.pt", CHECKPOINT_FORMAT)
+
+
+def run_config_yaml(cfg: TrainConfig) -> str:
+    """What defines the run: the config without the way it was launched."""
+    return OmegaConf.to_yaml(OmegaConf.structured(replace(cfg, resume=None, progress=True)))
 
 
 def save_policy(path: Path, *, actor_state: dict, config_yaml: str, info: dict) -> None:

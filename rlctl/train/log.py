@@ -42,6 +42,8 @@ class TrainCsv:
         if resume_frames is not None and path.exists():
             with open(path, newline="") as f:
                 rows = [r for r in csv.DictReader(f) if int(r["frames"]) <= resume_frames]
+            if backend == "csv":
+                _cut_scalars(path.parent / "logs" / "train" / "scalars", resume_frames)
         self.rows = rows
         self._flush()
 
@@ -60,3 +62,11 @@ class TrainCsv:
         lines = [",".join(self.fields)]
         lines += [",".join(str(r[k]) for k in self.fields) for r in self.rows]
         atomic_write_text(self.path, "\n".join(lines) + "\n")
+
+
+def _cut_scalars(folder: Path, frames: int) -> None:
+    """TorchRL's CSV logger appends ``step,value`` rows: drop those past the checkpoint, so
+    a resumed run logs each frame count once."""
+    for path in folder.glob("*.csv"):
+        kept = [line for line in path.read_text().splitlines() if int(line.split(",")[0]) <= frames]
+        atomic_write_text(path, "".join(f"{line}\n" for line in kept))

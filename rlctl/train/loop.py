@@ -14,13 +14,11 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
-from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from rlctl.evaluate.job import run_eval
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
-from rlctl.policies.files import ArtifactError
 from rlctl.policies.learned import rl_controller
 from rlctl.policies.networks import make_actor
 from rlctl.record.plots import learning_curve
@@ -45,11 +43,6 @@ class RunState:
     """Of ``wall``, the seconds spent in periodic evaluations."""
 
 
-def run_config_yaml(cfg: TrainConfig) -> str:
-    """What defines the run: the config without the way it was launched."""
-    return OmegaConf.to_yaml(OmegaConf.structured(replace(cfg, resume=None, progress=True)))
-
-
 def evaluate_actor(cfg: TrainConfig, actor, scenarios, episodes) -> dict:
     """Mean approach speed and compliance of the deterministic actor per scenario."""
     overrides = {"rl": lambda scenario, seed: rl_controller(actor, cfg, cfg.env.limits())}
@@ -62,7 +55,7 @@ class Trainer:
 
     def __init__(self, cfg: TrainConfig, run_dir: Path):
         self.cfg, self.run_dir = cfg, run_dir
-        self.config_yaml = run_config_yaml(cfg)
+        self.config_yaml = ckpt.run_config_yaml(cfg)
         torch.manual_seed(cfg.seed)
         self.env = make_train_env(cfg)
         self.actor = make_actor(cfg)
@@ -79,18 +72,10 @@ class Trainer:
         cfg = self.cfg
         if not cfg.resume:
             return False
-        path = ckpt.latest_checkpoint(Path(cfg.resume))
-        if path is None:
-            raise ArtifactError(f"resume={cfg.resume}: no checkpoints/latest in it")
-        saved = ckpt.load_checkpoint(path)
-        if saved["config"] != self.config_yaml:
-            raise ArtifactError(
-                f"resume={cfg.resume}: its config differs from this run's; resume with the "
-                "same overrides (see its .hydra/overrides.yaml)"
-            )
+        path, saved = ckpt.resume_from(Path(cfg.resume), self.config_yaml)
         self.algo.load_state_dict(saved)
         self.algo.load_buffer(path / "replay_buffer")
-        self.state = RunState(**{k: saved[k] for k in asdict(RunState())})
+        self.state = RunState(**{k: saved.get(k, v) for k, v in asdict(RunState()).items()})
         torch.set_rng_state(saved["torch_rng"])
         self.env.base_env.rng.set_state(saved["env_rng"])
         return True

@@ -6,6 +6,7 @@ import torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.objectives import SACLoss, SoftUpdate
 
+from rlctl.policies.files import BUFFER_FORMAT, ArtifactError, read_payload, write_payload
 from rlctl.schema.train import TrainConfig
 from rlctl.train.builders import make_qvalue
 
@@ -107,9 +108,19 @@ class SacAlgorithm:
             opt.load_state_dict(state["optim"][name])
 
     def dump_buffer(self, path) -> None:
-        """Write the replay buffer into directory ``path`` (TorchRL ``dumps``)."""
-        self.buffer.dumps(path)
+        """The buffer's plain tensors and counters into directory ``path``.
+
+        Not TorchRL's ``dumps``: its ``loads`` unpickles a file, which could run code.
+        """
+        write_payload(path / "buffer.pt", {"format": BUFFER_FORMAT, **self.buffer.state_dict()})
 
     def load_buffer(self, path) -> None:
-        """Restore the replay buffer that ``dump_buffer`` wrote into ``path``."""
-        self.buffer.loads(path)
+        """Restore what ``dump_buffer`` wrote, read as plain data."""
+        if not (path / "buffer.pt").exists() and path.is_dir():
+            raise ArtifactError(
+                f"{path}: a replay buffer in TorchRL's pickled format (written before rlctl "
+                "stored it as plain tensors): refused, rlctl never unpickles a file"
+            )
+        state = read_payload(path / "buffer.pt", BUFFER_FORMAT)
+        state.pop("format")
+        self.buffer.load_state_dict(state)
