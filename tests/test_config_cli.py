@@ -27,7 +27,7 @@ TINY = ["episodes=6", "scenarios=[spawn_ahead,catch_up]", "record.episodes=1", "
         ("scenarios=[nowhere]", "scenarios", "one of"),
         ("controllers=[proportional,magic]", "controllers", "one of"),
         ("scenario.spawn_ahead.lateral=[5,1]", "scenario.spawn_ahead.lateral", "low <= high"),
-        ("scenario.train.swarm.turn_radius=[100,200]", "turn_radius", "[653"),
+        ("scenario.train.swarm.turn_radius=[100,200]", "turn_radius", ">= swarm_speed * v_max"),
     ],
 )
 def test_bad_values_fail_naming_key_value_and_range(override, key, allowed):
@@ -145,3 +145,16 @@ def test_help_lists_the_config_groups():
     assert run.returncode == 0, run.stderr
     assert "env: default" in run.stdout and "supervisor: default, paper" in run.stdout
     assert "batch_size: 1024" in run.stdout and "cone_margin: 10.0" in run.stdout
+
+
+def test_a_swarm_turn_a_drone_at_v_max_cannot_follow_is_rejected():
+    """The probe's case: radii above V_s^2 / a_lat_max (19.6 km) but below V_s v_max / a_lat_max
+    (28 km) broke the direction constraint with the safeguards on."""
+    radii = "scenario.{}.swarm.turn_radius=[20000,30000]"
+    names = ["train", "catch_up", "close_up", "spawn_ahead", "full_trajectory", "out_of_domain"]
+    overrides = ["env.a_lat_max=1", *(radii.format(n) for n in names)]
+    with pytest.raises(ConfigError, match=r"radii >= swarm_speed \* v_max / a_lat_max = 28000"):
+        to_eval_config(compose_raw(overrides + ["scenario.train.swarm.curve_radius_min=1e6"]))
+    ok = [o.replace("[20000,30000]", "[28000,30000]") for o in overrides]
+    curves = [f"scenario.{n}.swarm.curve_radius_min=1e6" for n in names]
+    to_eval_config(compose_raw(ok + curves))

@@ -63,7 +63,7 @@ def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, poli
     sc = copy.deepcopy(CFG.scenario[scenario])
     validate_env(env_spec)
     # the swarm must stay followable with these physics: widen turns when needed
-    r_min = vs**2 / env_spec.a_lat_max
+    r_min = vs * env_spec.v_max / env_spec.a_lat_max  # the validator's bound
     sc.swarm.turn_radius = [
         max(sc.swarm.turn_radius[0], r_min),
         max(sc.swarm.turn_radius[1], r_min),

@@ -129,7 +129,7 @@ def lock_run_dir(overrides: list[str]) -> None:
     if any(o.startswith("-") for o in overrides):
         return
     run_dir = _override(overrides, "hydra.run.dir")
-    if run_dir is None:
+    if run_dir is None or "${" in run_dir:  # Hydra's own timestamped dirs do not collide
         return
     path = Path(run_dir) / LOCK_NAME
     path.parent.mkdir(parents=True, exist_ok=True)

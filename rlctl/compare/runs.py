@@ -10,13 +10,13 @@ group that it determines, so a label reads ``variant=heading_safeguards``.
 from __future__ import annotations
 
 import csv
-from collections import defaultdict
+from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from rlctl.evaluate.report import read_metrics_csv
+from rlctl.evaluate.report import CSV_COLUMNS
 
 IGNORED = ("seed", "resume", "progress", "policy", "grid")
 """Keys that say how or which repetition was launched, not what was compared."""
@@ -84,7 +84,43 @@ def load_run(path: Path, root: Path | None) -> Run:
         with open(path / "train.csv", newline="") as f:
             train_rows = list(csv.DictReader(f))
     run_id = str(path.relative_to(root)) if root and path != root else path.name
-    return Run(path, run_id, config, read_metrics_csv(metrics_file), train_rows)
+    metrics = checked_metrics(metrics_file, config)
+    return Run(path, run_id, config, metrics, train_rows)
+
+
+NUMERIC = ("approach_speed", "final_distance", "zigzags", "steps", "direction_violations")
+
+
+def checked_metrics(path: Path, config: dict) -> list[dict]:
+    """``metrics.csv`` rows, refused unless whole: its header, every row complete and numeric,
+    the same number of episodes for every (scenario, controller), the number the run asked."""
+    try:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            header, rows = reader.fieldnames, list(reader)
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        raise CompareError(f"{path}: unreadable ({err})") from None
+    if header != CSV_COLUMNS:
+        raise CompareError(f"{path}: not a metrics.csv of rlctl (header {header})")
+    for i, row in enumerate(rows, start=2):
+        try:
+            [float(row[k]) for k in NUMERIC]
+            ok = None not in row.values() and row["compliant"] in ("0", "1")
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise CompareError(f"{path}: line {i} is incomplete or damaged")
+    counts = Counter((r["scenario"], r["controller"]) for r in rows)
+    expected = config.get("eval.final_episodes", config.get("episodes"))
+    if (
+        not counts
+        or len(set(counts.values())) > 1
+        or (expected and expected not in counts.values())
+    ):
+        raise CompareError(
+            f"{path}: episodes per scenario x controller {dict(counts)}, expected {expected}"
+        )
+    return rows
 
 
 def discover(paths: list[Path]) -> tuple[list[Run], list[str]]:

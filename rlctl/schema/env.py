@@ -76,13 +76,23 @@ def validate_scenario(key: str, sc: ScenarioSpec, env: EnvSpec) -> None:
     check_range(f"{key}.swarm.first_straight", sw.first_straight, 0.0)
     check_range(f"{key}.swarm.straight", sw.straight, 0.0)
     check_range(f"{key}.swarm.turn_angle", sw.turn_angle, 0.0, 360.0)
-    r_min = env.swarm_speed**2 / env.a_lat_max
-    check_range(f"{key}.swarm.turn_radius", sw.turn_radius, r_min)
+    # The drone turns slowest at v_max (a_lat_max / v_max): to follow a swarm turn at any
+    # speed it may fly, V_s / R <= a_lat_max / v_max. (V_s^2 / a_lat_max, the swarm's own
+    # limit, is not enough: the probe broke the direction constraint just above it.)
+    r_min = env.swarm_speed * env.v_max / env.a_lat_max
+    why = f"swarm_speed * v_max / a_lat_max = {r_min:.0f} m (a drone at v_max must keep up)"
+    check_range(f"{key}.swarm.turn_radius", sw.turn_radius, 0.0)
+    require(
+        sw.turn_radius[0] >= r_min,
+        f"{key}.swarm.turn_radius",
+        list(sw.turn_radius),
+        f"radii >= {why}",
+    )
     require(
         sw.curve_radius_min >= r_min,
         f"{key}.swarm.curve_radius_min",
         sw.curve_radius_min,
-        f">= swarm_speed^2 / a_lat_max = {r_min:.0f} m",
+        f">= {why}",
     )
 
 

@@ -1,0 +1,47 @@
+"""``rlctl compare`` reads only whole runs: a damaged metrics.csv is refused, with its reason."""
+
+import pytest
+
+from rlctl.compare.runs import CompareError, discover
+from rlctl.evaluate.report import CSV_COLUMNS
+
+ROW = "spawn_ahead,proportional,{i},0,53.2,1,300,0,1,1400,0,300,0"
+
+
+def _run(path, rows: list[str], episodes=2):
+    (path / ".hydra").mkdir(parents=True)
+    (path / ".hydra" / "config.yaml").write_text(f"episodes: {episodes}\nseed: 0\n")
+    (path / "metrics.csv").write_text("\n".join([",".join(CSV_COLUMNS), *rows]) + "\n")
+    return path
+
+
+def test_a_whole_run_is_read(tmp_path):
+    runs, skipped = discover([_run(tmp_path / "ok", [ROW.format(i=0), ROW.format(i=1)])])
+    assert len(runs) == 1 and len(runs[0].metrics) == 2 and not skipped
+
+
+@pytest.mark.parametrize(
+    ("rows", "message"),
+    [
+        ([ROW.format(i=0), ROW.format(i=1)[:20]], "line 3 is incomplete or damaged"),
+        ([ROW.format(i=0)], "expected 2"),
+        ([ROW.format(i=0), ROW.format(i=1).replace("53.2", "fast")], "line 3"),
+    ],
+)
+def test_a_damaged_run_is_refused_naming_why(tmp_path, rows, message):
+    with pytest.raises(CompareError, match=message):
+        discover([_run(tmp_path / "bad", rows)])
+
+
+def test_in_a_sweep_a_damaged_job_is_listed_and_the_others_compared(tmp_path):
+    _run(tmp_path / "sweep" / "0", [ROW.format(i=0), ROW.format(i=1)])
+    job = _run(tmp_path / "sweep" / "1", [ROW.format(i=0), ROW.format(i=1)])
+    (job / "metrics.csv").write_bytes(b"\x00\xffgarbage")
+    runs, skipped = discover([tmp_path / "sweep"])
+    assert [r.id for r in runs] == ["0"] and len(skipped) == 1 and "sweep/1" in skipped[0]
+
+
+def test_a_file_is_not_a_run_directory(tmp_path):
+    (tmp_path / "f.csv").write_text("x")
+    with pytest.raises(CompareError, match="a file, not a run or sweep directory"):
+        discover([tmp_path / "f.csv"])
