@@ -5,7 +5,7 @@ import pytest
 from rlctl.compare.runs import CompareError, discover
 from rlctl.evaluate.report import CSV_COLUMNS
 
-ROW = "spawn_ahead,proportional,{i},0,53.2,1,300,0,1,1400,0,300,0"
+ROW = "spawn_ahead,proportional,{i},0,53.2,1,300,0,1,1400,0,300,0,1,0,0,0,"
 
 
 def _run(path, rows: list[str], episodes=2):
@@ -45,3 +45,12 @@ def test_a_file_is_not_a_run_directory(tmp_path):
     (tmp_path / "f.csv").write_text("x")
     with pytest.raises(CompareError, match="a file, not a run or sweep directory"):
         discover([tmp_path / "f.csv"])
+
+
+def test_a_run_from_before_the_attribution_columns_still_compares(tmp_path):
+    old_header = [c for c in CSV_COLUMNS if not c.endswith("_share")]
+    path = _run(tmp_path / "old", [])
+    rows = [ROW.format(i=i).rsplit(",", 5)[0] for i in range(2)]
+    (path / "metrics.csv").write_text("\n".join([",".join(old_header), *rows]) + "\n")
+    runs, _ = discover([path])
+    assert len(runs[0].metrics) == 2

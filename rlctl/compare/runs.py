@@ -16,6 +16,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from rlctl.evaluate.metrics import ATTRIBUTION_COLUMNS
 from rlctl.evaluate.report import CSV_COLUMNS
 
 IGNORED = ("seed", "resume", "progress", "policy", "grid")
@@ -100,8 +101,9 @@ def checked_metrics(path: Path, config: dict) -> list[dict]:
             header, rows = reader.fieldnames, list(reader)
     except (OSError, UnicodeDecodeError, csv.Error) as err:
         raise CompareError(f"{path}: unreadable ({err})") from None
-    if header != CSV_COLUMNS:
-        raise CompareError(f"{path}: not a metrics.csv of rlctl (header {header})")
+    missing = [c for c in CSV_COLUMNS if c not in ATTRIBUTION_COLUMNS and c not in (header or [])]
+    if missing:  # the attribution columns are newer: older runs still compare
+        raise CompareError(f"{path}: not a metrics.csv of rlctl (no column {missing[0]!r})")
     for i, row in enumerate(rows, start=2):
         try:
             [float(row[k]) for k in NUMERIC]

@@ -6,6 +6,17 @@ import math
 
 import torch
 
+ATTRIBUTION_COLUMNS = [
+    "own_share",
+    "direction_share",
+    "convergence_share",
+    "speed_share",
+    "rl_zone_share",
+]
+"""Who flew each step, as shares of the episode's steps: the controller's own heading (no
+direction or convergence override), each safeguard rule, and for ``supervised`` the
+learned zones (on the grid, not overridden; empty for other controllers)."""
+
 METRIC_COLUMNS = [
     "approach_speed",
     "success",
@@ -16,6 +27,7 @@ METRIC_COLUMNS = [
     "zigzags",
     "steps",
     "out_of_grid",
+    *ATTRIBUTION_COLUMNS,
 ]
 
 
@@ -86,3 +98,41 @@ class EpisodeTracker:
             "steps": self.steps,
             "out_of_grid": self.out_of_grid,
         }
+
+
+class Attribution:
+    """Count, per episode, whose command was flown: the policy's or a safeguard rule's.
+
+    Reads the flags the controller wrote at each step (``safeguard_*``, and ``zone`` /
+    ``grid_clamped`` for the supervisor); a controller without safeguards flies its own
+    command on every step. ``zone_is_rl[z]``: zone ``z`` hands the step to DISCRETE RL.
+    """
+
+    RULES = ("direction", "convergence", "speed")
+
+    def __init__(self, n: int, zone_is_rl: torch.Tensor | None = None):
+        self.zone_is_rl = zone_is_rl
+        self.counts = {k: torch.zeros(n, dtype=torch.int64) for k in ("own", *self.RULES)}
+        self.counts["rl_zone"] = torch.zeros(n, dtype=torch.int64)
+
+    def update(self, active: torch.Tensor, td) -> None:
+        """``active``: the episodes this step counts for; ``td``: the policy's output."""
+        no = torch.zeros_like(active)
+        flag = {r: td.get(f"safeguard_{r}", no).reshape(active.shape) for r in self.RULES}
+        override = flag["direction"] | flag["convergence"]  # PROPORTIONAL's heading flown
+        for rule in self.RULES:
+            self.counts[rule] += active & flag[rule]
+        self.counts["own"] += active & ~override
+        if self.zone_is_rl is not None and "zone" in td:
+            zone = td.get("zone").reshape(active.shape)
+            learned = self.zone_is_rl[zone.clamp_min(0)] & (zone >= 0)
+            clamped = td.get("grid_clamped", no).reshape(active.shape)
+            self.counts["rl_zone"] += active & learned & ~clamped & ~override
+
+    def results(self, steps: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Shares of each episode's ``steps``, by ``ATTRIBUTION_COLUMNS``."""
+        denom = steps.clamp_min(1).double()
+        out = {f"{k}_share": v.double() / denom for k, v in self.counts.items()}
+        if self.zone_is_rl is None:
+            out["rl_zone_share"] = torch.full_like(denom, torch.nan)
+        return out

@@ -9,7 +9,7 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
-from rlctl.evaluate.metrics import METRIC_COLUMNS
+from rlctl.evaluate.metrics import ATTRIBUTION_COLUMNS, METRIC_COLUMNS
 from rlctl.output.atomic import atomic_write_text
 
 CSV_COLUMNS = ["scenario", "controller", "episode", "seed", *METRIC_COLUMNS]
@@ -60,8 +60,16 @@ def summarize(rows: list[dict]) -> dict:
                 "mean_time_to_join": sum(joined) / len(joined) if joined else None,
                 "mean_zigzags": sum(float(r["zigzags"]) for r in episodes) / n,
                 "mean_out_of_grid_steps": sum(float(r.get("out_of_grid", 0)) for r in episodes) / n,
+                **{f"mean_{k}": _mean(episodes, k) for k in ATTRIBUTION_COLUMNS},
             }
     return summary
+
+
+def _mean(rows: list[dict], key: str) -> float | None:
+    """Mean of a column over the rows that have it (None when none does)."""
+    values = [float(r[key]) for r in rows if r.get(key) not in (None, "")]
+    values = [v for v in values if not math.isnan(v)]
+    return sum(values) / len(values) if values else None
 
 
 def truthy(value) -> bool:
@@ -75,6 +83,10 @@ def write_summary(run_dir: Path, summary: dict) -> str:
     text = summary_markdown(summary)
     atomic_write_text(run_dir / "summary.md", text)
     return text
+
+
+def _pct(share: float | None) -> str:
+    return "—" if share is None else f"{100 * share:.1f}"
 
 
 def summary_markdown(summary: dict) -> str:
@@ -99,6 +111,17 @@ def summary_markdown(summary: dict) -> str:
             ),
             "mean zigzags": lambda s: f"{s['mean_zigzags']:.1f}",
         }
+        shares = [s["mean_own_share"] for s in by_controller.values()]
+        if any(share is not None and share < 1.0 for share in shares):
+            cells["own command flown (% of steps)"] = lambda s: _pct(s["mean_own_share"])
+            for rule in ("direction", "convergence", "speed"):
+                cells[f"{rule} safeguard acted (% of steps)"] = lambda s, r=rule: _pct(
+                    s[f"mean_{r}_share"]
+                )
+        if any(s["mean_rl_zone_share"] is not None for s in by_controller.values()):
+            cells["DISCRETE RL flew, supervised (% of steps)"] = lambda s: _pct(
+                s["mean_rl_zone_share"]
+            )
         if any(s["mean_out_of_grid_steps"] > 0 for s in by_controller.values()):
             cells["mean steps off the grid (clamped)"] = lambda s: (
                 f"{s['mean_out_of_grid_steps']:.1f}"

@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
-from rlctl.evaluate.metrics import METRIC_COLUMNS, EpisodeTracker
+from rlctl.evaluate.metrics import METRIC_COLUMNS, Attribution, EpisodeTracker
 from rlctl.policies.registry import ControllerContext, Controllers
 from rlctl.schema.eval import EvalConfig
 
@@ -47,14 +47,18 @@ def stable_seed(*parts) -> int:
 
 
 @torch.no_grad()
-def run_episodes(env, policy, *, zigzag_threshold: float, record: int = 0) -> EpisodeBatch:
+def run_episodes(
+    env, policy, *, zigzag_threshold: float, record: int = 0, zone_is_rl=None
+) -> EpisodeBatch:
     """Run every episode of the batched ``env`` to its end (no auto-reset).
 
+    ``zone_is_rl``: for the supervisor, which zones hand the step to DISCRETE RL.
     The traces of the first ``record`` episodes hold row t = the state at step t and what
     the policy wrote there (safeguard flags, zone), plus ``zigzag``: a zigzag ends at row t.
     """
     td = env.reset()
     tracker = EpisodeTracker(td, env.base_env.limits.dt, zigzag_threshold)
+    attribution = Attribution(td.batch_size[0], zone_is_rl)
     record = min(record, td.batch_size[0])
     frames, zigzags = [], [torch.zeros(record, dtype=torch.bool)]
     keys = TRACE_KEYS + SAFEGUARD_FLAGS + ["zone"]
@@ -62,6 +66,7 @@ def run_episodes(env, policy, *, zigzag_threshold: float, record: int = 0) -> Ep
         td = policy(td)
         if record:
             frames.append({k: td[k][:record].clone() for k in keys if k in td})
+        attribution.update(tracker.active, td)
         td = env.step(td)
         zigzags.append(tracker.update(td["next"], td.get("grid_clamped", None))[:record])
         if tracker.all_done:
@@ -74,7 +79,8 @@ def run_episodes(env, policy, *, zigzag_threshold: float, record: int = 0) -> Ep
         traces = {k: torch.stack([f[k] for f in frames]) for k in frames[0]}
         traces["zigzag"] = torch.stack(zigzags)
     lengths = tracker.steps[:record].clone()
-    return EpisodeBatch(tracker.results(), traces, lengths)
+    metrics = {**tracker.results(), **attribution.results(tracker.steps)}
+    return EpisodeBatch(metrics, traces, lengths)
 
 
 def evaluate(
@@ -90,6 +96,7 @@ def evaluate(
     controllers = Controllers(ControllerContext.from_eval(cfg), registry_names)
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
+    zone_is_rl = torch.tensor([z.controller == "rl" for z in cfg.supervisor.zones])
     pairs = [(s, c) for s in cfg.scenarios for c in cfg.controllers]
     bar = tqdm(pairs, desc="eval", unit="run", disable=not cfg.progress)
     for scenario_name, controller in bar:
@@ -106,7 +113,13 @@ def evaluate(
             else:
                 policy = controllers.make(controller, scenario, seed)
             record = cfg.record.episodes if start == 0 else 0
-            batch = run_episodes(env, policy, zigzag_threshold=cfg.zigzag_threshold, record=record)
+            batch = run_episodes(
+                env,
+                policy,
+                zigzag_threshold=cfg.zigzag_threshold,
+                record=record,
+                zone_is_rl=zone_is_rl if controller == "supervised" else None,
+            )
             if start == 0:
                 recorded[(scenario_name, controller)] = batch
             for i in range(n):
