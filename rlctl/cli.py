@@ -21,7 +21,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from rlctl.analysis import job as analysis_jobs
 from rlctl.apps import view
-from rlctl.apps.preflight import lock_run_dir, preflight
+from rlctl.apps.preflight import lock_dir, lock_run_dir, preflight
 from rlctl.apps.reproduce import run_reproduce
 from rlctl.apps.sweep import record_failure
 from rlctl.compare import job as compare_job
@@ -49,7 +49,9 @@ def _one_line(err: BaseException) -> str:
 def user_errors(command: str):
     """Report ``USER_ERRORS`` as ``rlctl <command>: error: ...`` and exit 2, no traceback.
 
-    ``HYDRA_FULL_ERROR=1`` lets them through with their traceback, for debugging.
+    ``HYDRA_FULL_ERROR=1`` lets them through with their traceback, for debugging. Inside a
+    Hydra app it must wrap the app's body: Hydra turns any exception escaping the app into
+    a printed traceback and exit status 1, but lets ``SystemExit`` through.
     """
 
     def wrap(fn):
@@ -69,10 +71,14 @@ def user_errors(command: str):
 
 
 def _run_dir() -> Path:
-    return Path(HydraConfig.get().runtime.output_dir)
+    """This job's run directory, locked for it (a resume of it elsewhere is refused)."""
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    lock_dir(run_dir)
+    return run_dir
 
 
 @hydra.main(version_base=None, config_path="conf", config_name="eval")
+@user_errors("eval")
 def eval_app(cfg: DictConfig) -> float:
     """Returns the mean approach speed over scenarios and controllers (a sweep objective)."""
     summary = run_eval(cfg, _run_dir())
@@ -81,6 +87,7 @@ def eval_app(cfg: DictConfig) -> float:
 
 
 @hydra.main(version_base=None, config_path="conf", config_name="train")
+@user_errors("train")
 def train_app(cfg: DictConfig) -> float:
     """Returns the final spawn-ahead approach speed of ``rl`` (the Optuna objective).
 
@@ -94,17 +101,18 @@ def train_app(cfg: DictConfig) -> float:
         summary = train(train_cfg, run_dir)
     except Exception as err:
         if HydraConfig.get().mode != RunMode.MULTIRUN:
-            raise  # reported by user_errors (a bad value or file) or with its traceback
+            raise  # user_errors reports a bad value or file; anything else has its traceback
         record_failure(run_dir, err)
         print(f"job {HydraConfig.get().job.num} failed: {err}", file=sys.stderr)
         return float("nan")
     return summary.get("spawn_ahead", {}).get("rl", {}).get("mean_approach_speed", float("nan"))
 
 
-def _typed_app(config_name: str, job):
+def _typed_app(command: str, job):
     """A Hydra app that hands ``job`` the config as its dataclass and the run directory."""
 
-    @hydra.main(version_base=None, config_path="conf", config_name=config_name)
+    @hydra.main(version_base=None, config_path="conf", config_name=command.replace("-", "_"))
+    @user_errors(command)
     def app(cfg: DictConfig):
         return job(OmegaConf.to_object(cfg), _run_dir())
 
@@ -116,7 +124,7 @@ COMMANDS = {
     "train": train_app,
     "analyze": _typed_app("analyze", analysis_jobs.run_analyze),
     "discretize": _typed_app("discretize", analysis_jobs.run_discretize),
-    "export-c": _typed_app("export_c", analysis_jobs.run_export_c),
+    "export-c": _typed_app("export-c", analysis_jobs.run_export_c),
     "reproduce": _typed_app("reproduce", run_reproduce),
 }
 PLAIN_COMMANDS = {"compare": compare_job.main, "view": view.main}
@@ -174,7 +182,7 @@ def main(argv: list[str] | None = None) -> None:
     rest = user_errors(command)(preflight)(command, rest)
     user_errors(command)(lock_run_dir)(rest)
     with _argv([f"rlctl {command}", *rest]):
-        user_errors(command)(COMMANDS[command])()
+        COMMANDS[command]()
 
 
 if __name__ == "__main__":

@@ -26,6 +26,9 @@ def test_a_whole_run_is_read(tmp_path):
         ([ROW.format(i=0), ROW.format(i=1)[:20]], "line 3 is incomplete or damaged"),
         ([ROW.format(i=0)], "expected 2"),
         ([ROW.format(i=0), ROW.format(i=1).replace("53.2", "fast")], "line 3"),
+        ([ROW.format(i=0), ROW.format(i=1) + ",extra"], "line 3"),
+        ([ROW.format(i=0), ROW.format(i=1).replace(",1,300,0,1,", ",1,,0,1,")], "line 3"),
+        ([ROW.format(i=0), ROW.format(i=1).replace(",1,300,0,1,", ",yes,300,0,1,")], "line 3"),
     ],
 )
 def test_a_damaged_run_is_refused_naming_why(tmp_path, rows, message):

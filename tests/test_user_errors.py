@@ -1,11 +1,16 @@
 """Bad input to any command: one line naming key, value and what is allowed; exit status 2;
 nothing written or changed. In-process through ``rlctl.cli.main``, the console script's code."""
 
+import contextlib
+import subprocess
+import sys
+
 import pytest
 import torch
 
-from rlctl.apps.preflight import lock_run_dir
+from rlctl.apps.preflight import _resume_overrides, _value, lock_dir, lock_run_dir
 from rlctl.cli import main
+from rlctl.schema.checks import ConfigError
 from rlctl.train.checkpoint import latest_checkpoint, save_checkpoint
 
 from .conftest import POLICY
@@ -102,10 +107,30 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv,
     assert not run_dir.exists()
 
 
+@contextlib.contextmanager
+def held_by_another_process(run_dir):
+    """Another process holds the run directory's lock, as a running rlctl would."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    code = (
+        "import fcntl, sys, time; f = open(sys.argv[1], 'a'); fcntl.flock(f, fcntl.LOCK_EX); "
+        "print('held', flush=True); time.sleep(120)"
+    )
+    holder = subprocess.Popen(
+        [sys.executable, "-c", code, str(run_dir / ".rlctl-lock")],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        yield
+    finally:
+        holder.kill()
+        holder.wait()
+
+
 def test_a_run_directory_belongs_to_one_run(tmp_path, capsys):
     run_dir = tmp_path / "busy"
-    lock_run_dir([f"hydra.run.dir={run_dir}"])  # this process is the first run
-    with pytest.raises(SystemExit) as exit_:
+    with held_by_another_process(run_dir), pytest.raises(SystemExit) as exit_:
         main(["eval", "episodes=1", "scenarios=[catch_up]", f"hydra.run.dir={run_dir}"])
     assert exit_.value.code == 2
     assert "another rlctl run holds it" in capsys.readouterr().err
@@ -120,3 +145,44 @@ def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, ca
     found = latest_checkpoint(tmp_path)
     assert found.name == f"{256:012d}" and "damaged" in capsys.readouterr().err
     assert torch.load(found / "state.pt", weights_only=True)["frames"] == 256
+
+
+def test_an_error_found_inside_a_command_is_one_line_too(tmp_path, capsys, monkeypatch):
+    """Past the pre-flight (bypassed here), the app itself reports a user error: exit 2."""
+    monkeypatch.setattr("rlctl.cli.preflight", lambda command, rest: rest)
+    with pytest.raises(SystemExit) as exit_:
+        main(["eval", "env.v_min=300", f"hydra.run.dir={tmp_path / 'run'}"])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "env.v_min=300.0 is invalid" in err
+    assert "Traceback" not in err and "\n" not in err
+
+
+@pytest.mark.parametrize(
+    ("overrides", "run_dir"),
+    [
+        (["resume=/r/a"], "/r/a"),
+        (["resume='/r/b'"], "/r/b"),
+        (["resume=null"], None),
+        (["resume=Null"], None),
+        (["resume=/r/c", "~resume"], None),
+    ],
+)
+def test_resume_runs_in_the_resumed_directory_as_hydra_parses_it(overrides, run_dir):
+    got = _value(_resume_overrides(overrides), "hydra.run.dir")
+    assert got == run_dir
+
+
+def test_a_resume_of_a_running_run_is_refused(tmp_path):
+    running = tmp_path / "running"
+    with held_by_another_process(running), pytest.raises(ConfigError, match="holds it"):
+        lock_run_dir(_resume_overrides([f"resume={running}"]))
+    lock_dir(running)  # free again once the other run has ended
+
+
+def test_a_fresh_training_into_a_run_directory_is_refused(tmp_path, capsys):
+    (tmp_path / "run" / "checkpoints").mkdir(parents=True)
+    (tmp_path / "run" / "checkpoints" / "latest").write_text("000000000256\n")
+    with pytest.raises(SystemExit) as exit_:
+        main(["train", f"hydra.run.dir={tmp_path / 'run'}"])
+    assert exit_.value.code == 2 and "resume=" in capsys.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["checkpoints"]

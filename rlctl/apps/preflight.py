@@ -2,9 +2,10 @@
 
 Hydra writes ``<run dir>/.hydra/`` before it calls the command, so a check inside the
 command would leave a stub directory behind, or overwrite the record of an existing run
-(a refused ``resume=``). ``preflight`` composes the same config with Hydra's compose API,
-runs the command's checks (values, controller names, the files they name) and returns the
-overrides to run with: a resume always continues in the directory it resumes.
+(a refused ``resume=``). ``preflight`` composes the same config with Hydra's compose API
+(every override, parsed by Hydra's own parser), runs the command's checks (values,
+controller names, the files they name, opened as the command will open them) and returns
+the overrides to run with: a resume always continues in the directory it resumes.
 """
 
 from __future__ import annotations
@@ -13,44 +14,52 @@ import fcntl
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.types import RunMode
 from omegaconf import OmegaConf, open_dict
 
 from rlctl.analysis.job import resolve_subject
 from rlctl.evaluate.job import check_eval
-from rlctl.policies.files import read_policy
-from rlctl.policies.learned import load_grid
+from rlctl.policies.learned import load_actor, load_grid
 from rlctl.policies.registry import ControllerContext, Controllers
 from rlctl.schema.analysis import validate_analyze, validate_discretize, validate_export_c
-from rlctl.schema.checks import ConfigError
+from rlctl.schema.checks import ConfigError, require
 from rlctl.schema.train import validate_train
 from rlctl.train import checkpoint as ckpt
 
 CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
 CONFIG_NAMES = {"export-c": "export_c"}
+LOCK_NAME = ".rlctl-lock"
+
+
+def _value(overrides: list[str], key: str):
+    """The value the last override of ``key`` sets (Hydra's parsing: quotes, null, ~key)."""
+    found = None
+    for o in OverridesParser.create().parse_overrides(overrides):
+        if o.key_or_group == key:
+            found = None if o.is_delete() else o.value()
+    return None if found is None else str(found)
 
 
 def _compose(command: str, overrides: list[str]):
-    """The typed config of a single run, as Hydra would compose it."""
+    """(typed config, its hydra node) of a single run, as Hydra will compose it."""
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        cfg = compose(CONFIG_NAMES.get(command, command), overrides=overrides)
+        cfg = compose(
+            CONFIG_NAMES.get(command, command), overrides=overrides, return_hydra_config=True
+        )
     with open_dict(cfg):
-        cfg.pop("hydra", None)
-    return OmegaConf.to_object(cfg)
-
-
-def _override(overrides: list[str], key: str) -> str | None:
-    found = [o.split("=", 1)[1] for o in overrides if o.split("=", 1)[0].lstrip("+~") == key]
-    return found[-1] if found else None
+        hydra_node = cfg.pop("hydra")
+    return OmegaConf.to_object(cfg), hydra_node
 
 
 def _resume_overrides(overrides: list[str]) -> list[str]:
     """``resume=RUN`` continues in RUN: add ``hydra.run.dir=RUN``, or refuse another one."""
-    resume = _override(overrides, "resume")
-    if resume in (None, "null"):
+    resume = _value(overrides, "resume")
+    if resume is None:
         return overrides
-    run_dir = _override(overrides, "hydra.run.dir")
+    run_dir = _value(overrides, "hydra.run.dir")
     if run_dir is None:
-        return [*overrides, f"hydra.run.dir={resume}"]
+        return [*overrides, f"hydra.run.dir='{resume}'"]
     if Path(run_dir).resolve() != Path(resume).resolve():
         raise ConfigError(
             f"hydra.run.dir={run_dir!r} is invalid: allowed the resumed run directory "
@@ -59,36 +68,42 @@ def _resume_overrides(overrides: list[str]) -> list[str]:
     return overrides
 
 
-def _check_train(cfg) -> None:
+def _check_train(cfg, run_dir: str | None) -> None:
     validate_train(cfg)
     if cfg.resume is not None:
         ckpt.resume_from(Path(cfg.resume), ckpt.run_config_yaml(cfg))
+    elif run_dir is not None and (Path(run_dir) / "checkpoints" / "latest").exists():
+        raise ConfigError(
+            f"hydra.run.dir={run_dir!r} is invalid: allowed a directory without a training "
+            f"run in it (resume={run_dir} continues that one)"
+        )
 
 
-def _check_eval(cfg) -> None:
+def _check_eval(cfg, run_dir) -> None:
     check_eval(cfg)
     Controllers(ControllerContext.from_eval(cfg), cfg.controllers)  # opens the files it names
 
 
-def _check_analyze(cfg) -> None:
+def _check_analyze(cfg, run_dir) -> None:
     validate_analyze(cfg)
     resolve_subject(cfg)
 
 
-def _check_discretize(cfg) -> None:
+def _check_discretize(cfg, run_dir) -> None:
     validate_discretize(cfg)
-    read_policy(cfg.policy)
+    load_actor(cfg.policy)
 
 
-def _check_export_c(cfg) -> None:
+def _check_export_c(cfg, run_dir) -> None:
     validate_export_c(cfg)
     load_grid(Path(cfg.grid))
 
 
-def _check_reproduce(cfg) -> None:
+def _check_reproduce(cfg, run_dir) -> None:
     check_eval(cfg)
-    for policy in (cfg.policy, cfg.safeguarded_policy):
-        read_policy(policy)
+    for key in ("policy", "safeguarded_policy"):
+        require(getattr(cfg, key) is not None, key, None, "a policy file or run directory")
+        load_actor(getattr(cfg, key))
 
 
 CHECKS = {
@@ -104,32 +119,33 @@ CHECKS = {
 def preflight(command: str, overrides: list[str]) -> list[str]:
     """Raise ``ConfigError``/``ArtifactError`` for a bad single run; the overrides to run.
 
-    Multiruns and Hydra's own flags (``--cfg``, ``--help``, ``-m``, ...) pass through:
-    each multirun job is checked when it starts, and fails alone.
+    Multiruns (``-m``, sweep syntax, ``hydra.mode=MULTIRUN``) and Hydra's own flags
+    (``--cfg``, ``--help``, ...) pass through: each multirun job is checked when it starts.
     """
     if any(o.startswith("-") for o in overrides):
         return overrides
+    if any(o.is_sweep_override() for o in OverridesParser.create().parse_overrides(overrides)):
+        return overrides
     if command == "train":
         overrides = _resume_overrides(overrides)
-    cfg = _compose(command, [o for o in overrides if not o.startswith(("hydra.", "hydra/"))])
-    CHECKS[command](cfg)
+    cfg, hydra_node = _compose(command, overrides)
+    if hydra_node.mode == RunMode.MULTIRUN:
+        return overrides
+    CHECKS[command](cfg, _value(overrides, "hydra.run.dir"))
     return overrides
 
 
-_held: list = []
-"""Open lock files of this process: closing one (at exit, or SIGKILL) releases its lock."""
+_held: dict[str, object] = {}
+"""Lock files this process holds, by directory: closing one (at exit, SIGKILL) releases it."""
 
 
-def lock_run_dir(overrides: list[str]) -> None:
-    """A run directory named by ``hydra.run.dir`` belongs to one run at a time.
+def lock_dir(run_dir: Path) -> None:
+    """An exclusive ``flock`` on ``<run_dir>/.rlctl-lock``, held until the process ends.
 
-    An exclusive ``flock`` on ``<run dir>/.rlctl-lock``, held until the process ends; a
-    second run into the same directory is refused before Hydra writes into it.
+    The file stays when the run ends: unlinking it would let two runs lock two inodes.
     """
-    if any(o.startswith("-") for o in overrides):
-        return
-    run_dir = _override(overrides, "hydra.run.dir")
-    if run_dir is None or "${" in run_dir:  # Hydra's own timestamped dirs do not collide
+    key = str(Path(run_dir).resolve())
+    if key in _held:
         return
     path = Path(run_dir) / LOCK_NAME
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -139,10 +155,21 @@ def lock_run_dir(overrides: list[str]) -> None:
     except BlockingIOError:
         handle.close()
         raise ConfigError(
-            f"hydra.run.dir={run_dir!r} is invalid: allowed a directory no other run is "
+            f"hydra.run.dir={str(run_dir)!r} is invalid: allowed a directory no other run is "
             "writing into (another rlctl run holds it now)"
         ) from None
-    _held.append(handle)  # the file stays (unlinking it would let two runs lock two inodes)
+    _held[key] = handle
 
 
-LOCK_NAME = ".rlctl-lock"
+def lock_run_dir(overrides: list[str]) -> None:
+    """Lock the directory ``hydra.run.dir`` names, before Hydra writes into it.
+
+    Hydra's timestamped directories are locked by the run itself once it starts.
+    """
+    if any(o.startswith("-") for o in overrides):
+        return
+    if any(o.is_sweep_override() for o in OverridesParser.create().parse_overrides(overrides)):
+        return
+    run_dir = _value(overrides, "hydra.run.dir")
+    if run_dir is not None and "${" not in run_dir:
+        lock_dir(Path(run_dir))

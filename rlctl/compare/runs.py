@@ -101,13 +101,17 @@ def checked_metrics(path: Path, config: dict) -> list[dict]:
             header, rows = reader.fieldnames, list(reader)
     except (OSError, UnicodeDecodeError, csv.Error) as err:
         raise CompareError(f"{path}: unreadable ({err})") from None
-    missing = [c for c in CSV_COLUMNS if c not in ATTRIBUTION_COLUMNS and c not in (header or [])]
-    if missing:  # the attribution columns are newer: older runs still compare
+    newer = [*ATTRIBUTION_COLUMNS, "out_of_grid"]  # older runs lack them and still compare
+    missing = [c for c in CSV_COLUMNS if c not in newer and c not in (header or [])]
+    if missing:
         raise CompareError(f"{path}: not a metrics.csv of rlctl (no column {missing[0]!r})")
     for i, row in enumerate(rows, start=2):
         try:
             [float(row[k]) for k in NUMERIC]
-            ok = None not in row.values() and row["compliant"] in ("0", "1")
+            ok = None not in row and None not in row.values()  # no missing or extra field
+            ok = ok and row["compliant"] in ("0", "1") and row["success"] in ("0", "1")
+            if ok and row["success"] == "1":
+                float(row["time_to_join"])
         except (TypeError, ValueError):
             ok = False
         if not ok:

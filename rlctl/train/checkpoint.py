@@ -20,6 +20,7 @@ from omegaconf import OmegaConf
 
 from rlctl.output.atomic import atomic_write_text
 from rlctl.policies.files import (
+    BUFFER_FORMAT,
     CHECKPOINT_FORMAT,
     POLICY_FORMAT,
     ArtifactError,
@@ -56,8 +57,8 @@ def save_checkpoint(run_dir: Path, frames: int, state: dict, dump_buffer) -> Pat
 def latest_checkpoint(run_dir: Path) -> Path | None:
     """The checkpoint ``checkpoints/latest`` points at, or None before the first.
 
-    A pointer to a missing or unreadable checkpoint falls back to the newest intact one,
-    and says so on stderr: the run loses frames, not itself.
+    A pointer to a missing or unreadable checkpoint falls back to the newest intact one
+    before it, and says so on stderr: the run loses frames, not itself.
     """
     root = run_dir / "checkpoints"
     pointer = root / "latest"
@@ -66,9 +67,8 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
     path = root / pointer.read_text().strip()
     if _intact(path):
         return path
-    for older in sorted(
-        (p for p in root.iterdir() if p.is_dir() and p.name.isdigit()), reverse=True
-    ):
+    earlier = [p for p in root.iterdir() if p.is_dir() and p.name.isdigit() and p.name < path.name]
+    for older in sorted(earlier, reverse=True):
         if _intact(older):
             print(
                 f"warning: {pointer} points at {path}, which is damaged; resuming from {older}",
@@ -81,8 +81,11 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
 
 
 def _intact(path: Path) -> bool:
+    """Its state reads back, and so does its replay buffer when it has one."""
     try:
         load_checkpoint(path)
+        if (path / "replay_buffer").exists():
+            read_payload(path / "replay_buffer" / "buffer.pt", BUFFER_FORMAT)
     except ArtifactError:
         return False
     return True
