@@ -21,7 +21,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from rlctl.analysis import job as analysis_jobs
 from rlctl.apps import view
-from rlctl.apps.preflight import lock_dir, lock_run_dir, preflight
+from rlctl.apps.preflight import check_renamed, lock_dir, lock_run_dir, preflight
 from rlctl.apps.reproduce import run_reproduce
 from rlctl.apps.sweep import record_failure
 from rlctl.compare import job as compare_job
@@ -132,20 +132,6 @@ USAGE = (
     f"usage: rlctl {{{','.join(COMMANDS)}}} [hydra overrides]  (rlctl eval --help)\n"
     "       rlctl compare SWEEP_DIR [RUN_DIR ...] | rlctl view RUN_DIR [--web]"
 )
-RENAMED = {
-    "env.num_envs": "batch_size (rlctl eval, reproduce) or eval.batch_size (rlctl train)",
-    "safeguards.margin": "control.cone_margin (one cone for PROPORTIONAL and the safeguard)",
-}
-"""Keys that were renamed: an override of the old name fails with this hint."""
-
-
-def renamed_key(overrides: list[str]) -> str | None:
-    """The error line for the first override that uses a renamed key, if any."""
-    for item in overrides:
-        key = item.split("=", 1)[0].lstrip("+~")
-        if key in RENAMED:
-            return f"{key} was renamed: use {RENAMED[key]}"
-    return None
 
 
 @contextlib.contextmanager
@@ -172,10 +158,7 @@ def main(argv: list[str] | None = None) -> None:
         print(USAGE, file=sys.stderr)
         raise SystemExit(2)
     command, rest = args[0], args[1:]
-    message = renamed_key(rest)
-    if message:
-        print(f"rlctl {command}: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
+    user_errors(command)(check_renamed)(rest)
     if command == "reproduce":  # the documented short form
         rest = ["quick=true" if a == "--quick" else a for a in rest]
     register_schemas()

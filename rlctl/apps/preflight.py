@@ -32,10 +32,29 @@ CONFIG_NAMES = {"export-c": "export_c"}
 LOCK_NAME = ".rlctl-lock"
 
 
+RENAMED = {
+    "env.num_envs": "batch_size (rlctl eval, reproduce) or eval.batch_size (rlctl train)",
+    "safeguards.margin": "control.cone_margin (one cone for PROPORTIONAL and the safeguard)",
+}
+"""Keys that were renamed: an override of the old name fails with this hint."""
+
+
+def _parsed(overrides: list[str]):
+    """Hydra's own reading of the overrides (flags such as ``-m`` are not overrides)."""
+    return OverridesParser.create().parse_overrides([o for o in overrides if o[:1] != "-"])
+
+
+def check_renamed(overrides: list[str]) -> None:
+    """Refuse an override of a renamed key, naming its successor (multiruns included)."""
+    for o in _parsed(overrides):
+        if o.key_or_group in RENAMED:
+            raise ConfigError(f"{o.key_or_group} was renamed: use {RENAMED[o.key_or_group]}")
+
+
 def _value(overrides: list[str], key: str):
     """The value the last override of ``key`` sets (Hydra's parsing: quotes, null, ~key)."""
     found = None
-    for o in OverridesParser.create().parse_overrides(overrides):
+    for o in _parsed(overrides):
         if o.key_or_group == key:
             found = None if o.is_delete() else o.value()
     return None if found is None else str(found)
@@ -124,7 +143,7 @@ def preflight(command: str, overrides: list[str]) -> list[str]:
     """
     if any(o.startswith("-") for o in overrides):
         return overrides
-    if any(o.is_sweep_override() for o in OverridesParser.create().parse_overrides(overrides)):
+    if any(o.is_sweep_override() for o in _parsed(overrides)):
         return overrides
     if command == "train":
         overrides = _resume_overrides(overrides)
@@ -168,7 +187,7 @@ def lock_run_dir(overrides: list[str]) -> None:
     """
     if any(o.startswith("-") for o in overrides):
         return
-    if any(o.is_sweep_override() for o in OverridesParser.create().parse_overrides(overrides)):
+    if any(o.is_sweep_override() for o in _parsed(overrides)):
         return
     run_dir = _value(overrides, "hydra.run.dir")
     if run_dir is not None and "${" not in run_dir:
