@@ -40,8 +40,10 @@ RENAMED = {
 
 
 def _parsed(overrides: list[str]):
-    """Hydra's own reading of the overrides (flags such as ``-m`` are not overrides)."""
-    return OverridesParser.create().parse_overrides([o for o in overrides if o[:1] != "-"])
+    """Hydra's own reading of the overrides: not flags (``-m``), nor a flag's value
+    (``--cfg hydra``); an override sets (``=``) or deletes (``~``) a key."""
+    items = [o for o in overrides if o[:1] != "-" and ("=" in o or o[:1] == "~")]
+    return OverridesParser.create().parse_overrides(items)
 
 
 def check_renamed(overrides: list[str]) -> None:
