@@ -23,7 +23,7 @@ from rlctl.analysis import job as analysis_jobs
 from rlctl.apps import view
 from rlctl.apps.preflight import check_renamed, lock_dir, lock_run_dir, preflight
 from rlctl.apps.reproduce import run_reproduce
-from rlctl.apps.sweep import record_failure
+from rlctl.apps.sweep import record_failure, record_success
 from rlctl.compare import job as compare_job
 from rlctl.evaluate.job import run_eval
 from rlctl.policies.files import ArtifactError
@@ -77,35 +77,49 @@ def _run_dir() -> Path:
     return run_dir
 
 
+def _job(body):
+    """Run a job's ``body(run_dir)``. In a multirun a failure, a user error included, is
+    recorded (``FAILED`` in its run directory) and the job returns NaN, so the other jobs
+    run and keep their results; a single run fails normally (``user_errors`` reports)."""
+    run_dir = _run_dir()
+    try:
+        result = body(run_dir)
+    except Exception as err:
+        if HydraConfig.get().mode != RunMode.MULTIRUN:
+            raise
+        record_failure(run_dir, err)
+        print(f"job {HydraConfig.get().job.num} failed: {_one_line(err)}", file=sys.stderr)
+        return float("nan")
+    record_success(run_dir)
+    return result
+
+
 @hydra.main(version_base=None, config_path="conf", config_name="eval")
 @user_errors("eval")
 def eval_app(cfg: DictConfig) -> float:
     """Returns the mean approach speed over scenarios and controllers (a sweep objective)."""
-    summary = run_eval(cfg, _run_dir())
-    speeds = [s["mean_approach_speed"] for by_c in summary.values() for s in by_c.values()]
-    return sum(speeds) / len(speeds)
+
+    def body(run_dir):
+        summary = run_eval(cfg, run_dir)
+        speeds = [s["mean_approach_speed"] for by_c in summary.values() for s in by_c.values()]
+        return sum(speeds) / len(speeds)
+
+    return _job(body)
 
 
 @hydra.main(version_base=None, config_path="conf", config_name="train")
 @user_errors("train")
 def train_app(cfg: DictConfig) -> float:
-    """Returns the final spawn-ahead approach speed of ``rl`` (the Optuna objective).
+    """Returns the final spawn-ahead approach speed of ``rl`` (the Optuna objective)."""
 
-    In a multirun a failing job is recorded (``FAILED`` in its run directory) and returns
-    NaN, so the other jobs run and keep their results; a single run fails normally.
-    """
-    run_dir = _run_dir()
-    try:
+    def body(run_dir):
         train_cfg = OmegaConf.to_object(cfg)
         validate_train(train_cfg)
         summary = train(train_cfg, run_dir)
-    except Exception as err:
-        if HydraConfig.get().mode != RunMode.MULTIRUN:
-            raise  # user_errors reports a bad value or file; anything else has its traceback
-        record_failure(run_dir, err)
-        print(f"job {HydraConfig.get().job.num} failed: {err}", file=sys.stderr)
-        return float("nan")
-    return summary.get("spawn_ahead", {}).get("rl", {}).get("mean_approach_speed", float("nan"))
+        rl = summary.get("spawn_ahead", {}).get("rl", {})
+        return rl.get("mean_approach_speed", float("nan"))
+
+    return _job(body)
 
 
 def _typed_app(command: str, job):
@@ -114,7 +128,7 @@ def _typed_app(command: str, job):
     @hydra.main(version_base=None, config_path="conf", config_name=command.replace("-", "_"))
     @user_errors(command)
     def app(cfg: DictConfig):
-        return job(OmegaConf.to_object(cfg), _run_dir())
+        return _job(lambda run_dir: job(OmegaConf.to_object(cfg), run_dir))
 
     return app
 

@@ -9,6 +9,7 @@ from tensordict.nn import TensorDictModule
 from rlctl.analysis.consistency import ChecksSpec, analyze_controller, run_checks
 from rlctl.controllers.baselines import (
     CONTROLLER_KEYS,
+    PAPER_GAIN,
     ControlSpec,
     Proportional,
     proportional_command,
@@ -21,7 +22,9 @@ from rlctl.schema.grid import GridSpec
 from rlctl.sim.physics import FlightLimits, normalize_command
 
 LIMITS = FlightLimits()
-CONTROL = ControlSpec()
+CONTROL = ControlSpec(gain=PAPER_GAIN)
+"""A smooth PROPORTIONAL for the detectors to be tested against: at the tuned gain (0.3) the
+law swings across a 3 km cell near the set point, which the discontinuity check flags."""
 SPEC = GridSpec(x_max=30000, y_max=30000, dx=3000, dy=3000, dtheta=15)
 
 

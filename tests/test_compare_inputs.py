@@ -5,7 +5,7 @@ import pytest
 from rlctl.compare.runs import CompareError, discover
 from rlctl.evaluate.report import CSV_COLUMNS
 
-ROW = "spawn_ahead,proportional,{i},0,53.2,1,300,0,1,1400,0,300,0,1,0,0,0,"
+ROW = "spawn_ahead,proportional,{i},0,53.2,1,300,0,1,1400,0,300,0,1,0,0,0,,12000,80,0"
 
 
 def _run(path, rows: list[str], episodes=2):
@@ -51,9 +51,10 @@ def test_a_file_is_not_a_run_directory(tmp_path):
 
 
 def test_a_run_from_before_the_attribution_columns_still_compares(tmp_path):
-    old_header = [c for c in CSV_COLUMNS if not c.endswith("_share")]
+    newer = ("start_distance", "time_bound", "turns_seen")
+    old_header = [c for c in CSV_COLUMNS if not c.endswith("_share") and c not in newer]
     path = _run(tmp_path / "old", [])
-    rows = [ROW.format(i=i).rsplit(",", 5)[0] for i in range(2)]
+    rows = [ROW.format(i=i).rsplit(",", 8)[0] for i in range(2)]
     (path / "metrics.csv").write_text("\n".join([",".join(old_header), *rows]) + "\n")
     runs, _ = discover([path])
     assert len(runs[0].metrics) == 2

@@ -27,7 +27,7 @@ TINY = ["episodes=6", "scenarios=[spawn_ahead,catch_up]", "record.episodes=1", "
         ("scenarios=[nowhere]", "scenarios", "one of"),
         ("controllers=[proportional,magic]", "controllers", "one of"),
         ("scenario.spawn_ahead.lateral=[5,1]", "scenario.spawn_ahead.lateral", "low <= high"),
-        ("scenario.train.swarm.turn_radius=[100,200]", "turn_radius", ">= swarm_speed * v_max"),
+        ("scenario.catch_up.along=[5,1]", "scenario.catch_up.along", "low <= high"),
     ],
 )
 def test_bad_values_fail_naming_key_value_and_range(override, key, allowed):
@@ -72,7 +72,8 @@ def test_cli_writes_the_run_directory(tmp_path):
     assert header == (
         "scenario,controller,episode,seed,approach_speed,success,time_to_join,"
         "direction_violations,compliant,final_distance,zigzags,steps,out_of_grid,"
-        "own_share,direction_share,convergence_share,speed_share,rl_zone_share"
+        "own_share,direction_share,convergence_share,speed_share,rl_zone_share,"
+        "start_distance,time_bound,turns_seen"
     )
 
 
@@ -154,8 +155,39 @@ def test_a_swarm_turn_a_drone_at_v_max_cannot_follow_is_rejected():
     radii = "scenario.{}.swarm.turn_radius=[20000,30000]"
     names = ["train", "catch_up", "close_up", "spawn_ahead", "full_trajectory", "out_of_domain"]
     overrides = ["env.a_lat_max=1", *(radii.format(n) for n in names)]
-    with pytest.raises(ConfigError, match=r"radii >= swarm_speed \* v_max / a_lat_max = 28000"):
+    overrides.append("scenarios=[train]")
+    match = r"radii >= 28000 m, set by swarm_speed \* v_max / a_lat_max"
+    with pytest.raises(ConfigError, match=match):
         to_eval_config(compose_raw(overrides + ["scenario.train.swarm.curve_radius_min=1e6"]))
     ok = [o.replace("[20000,30000]", "[28000,30000]") for o in overrides]
     curves = [f"scenario.{n}.swarm.curve_radius_min=1e6" for n in names]
     to_eval_config(compose_raw(ok + curves))
+
+
+@pytest.mark.parametrize(
+    ("overrides", "why"),
+    [
+        # 2 km offsets on a 3 km turn: the outer set point moves at 251 m/s > v_max = 200
+        (["scenario.train.swarm.turn_radius=[3000,9000]"], "radii >= 5295 m, set by the outer"),
+        # 900 m offsets allow tighter turns, down to 2383 m, not 2000
+        (
+            ["scenario.train.offset_max=900", "scenario.train.swarm.turn_radius=[2000,9000]"],
+            "radii >= 2383 m, set by the outer",
+        ),
+        # a slow swarm: the inner set point would fly below v_min = 70 m/s
+        (["env.swarm_speed=90"], "radii >= 9000 m, set by the inner"),
+    ],
+)
+def test_a_set_point_the_drone_cannot_fly_is_rejected(overrides, why):
+    """Every set point of the formation must move within [v_min, v_max] in every turn."""
+    with pytest.raises(ConfigError, match=why):
+        to_eval_config(compose_raw(["scenarios=[train]", *overrides]))
+
+
+def test_an_unused_scenario_does_not_block_a_run():
+    """Only the scenarios a run flies are checked: the tight ``turning`` library entry
+    cannot refuse a run that changes the physics and does not fly it."""
+    cfg = to_eval_config(compose_raw(["env.a_lat_max=20", "scenarios=[catch_up]"]))
+    assert cfg.scenarios == ["catch_up"]
+    with pytest.raises(ConfigError, match="scenario.turning.swarm.turn_radius"):
+        to_eval_config(compose_raw(["env.a_lat_max=20", "scenarios=[turning]"]))

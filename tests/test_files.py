@@ -114,13 +114,22 @@ def test_bad_policy_files_fail_clearly(tmp_path):
 def test_a_file_from_before_the_schema_cleanup_loads_and_a_contradictory_one_is_refused(tmp_path):
     payload = read_policy(POLICY)
     legacy = OmegaConf.to_container(OmegaConf.create(payload["config"]))
-    assert "margin" in legacy["safeguards"] and "num_envs" in legacy["env"]  # shipped: legacy
-    _, cfg = load_actor(POLICY)
+    # as files were written before the cleanup: the cone margin also under safeguards, the
+    # eval batch under env, PPO's fields under algo, no safeguards.gain (it was control.gain)
+    legacy["safeguards"]["margin"] = legacy["control"]["cone_margin"]
+    legacy["env"]["num_envs"] = 64
+    legacy["algo"]["ppo_epochs"] = 10
+    del legacy["safeguards"]["gain"]
+    legacy["control"]["gain"] = 0.02
+    old = tmp_path / "old.pt"  # unstamped, as files were then
+    torch.save({**payload, "config": OmegaConf.to_yaml(OmegaConf.create(legacy))}, old)
+    _, cfg = load_actor(old)
     assert cfg.control.cone_margin == legacy["safeguards"]["margin"]
+    assert cfg.safeguards.gain == 0.02  # the safeguards it was trained with
     assert type(cfg.algo).__name__ == "SacSpec" and not hasattr(cfg.algo, "ppo_epochs")
     legacy["safeguards"]["margin"] = 25.0
     bad = tmp_path / "bad.pt"
-    torch.save({**payload, "config": OmegaConf.to_yaml(OmegaConf.create(legacy))}, bad)
+    write_payload(bad, {**payload, "config": OmegaConf.to_yaml(OmegaConf.create(legacy))})
     with pytest.raises(ArtifactError, match=r"bad\.pt: trained with safeguards\.margin=25"):
         load_actor(bad)
 
@@ -151,6 +160,26 @@ def test_a_policy_with_non_finite_weights_is_refused(tmp_path):
     payload = read_policy(POLICY)
     first = next(iter(payload["actor"]))
     payload["actor"][first] = torch.full_like(payload["actor"][first], float("inf"))
-    torch.save(payload, tmp_path / "p.pt")
+    write_payload(tmp_path / "p.pt", payload)
     with pytest.raises(ArtifactError, match="not all finite"):
         load_actor(tmp_path / "p.pt")
+
+
+def test_flipped_bytes_are_refused_and_a_missing_hash_is_named(tmp_path, capsys):
+    """torch does not check its zip CRCs: the content hash catches what it lets through."""
+    payload = read_policy(POLICY)
+    weight = next(t for t in payload["actor"].values() if t.numel() >= 64)
+    good = tmp_path / "good.pt"
+    write_payload(good, payload)
+    assert read_policy(good)["actor"].keys() == payload["actor"].keys()
+    raw = bytearray(good.read_bytes())
+    at = bytes(raw).find(weight.contiguous().numpy().tobytes())
+    assert at > 0
+    raw[at + 17] ^= 0xFF
+    flipped = tmp_path / "flipped.pt"
+    flipped.write_bytes(bytes(raw))
+    with pytest.raises(ArtifactError, match="does not match its SHA-256"):
+        read_policy(flipped)
+    torch.save(payload, tmp_path / "unhashed.pt")  # a file from before the stamping
+    assert read_policy(tmp_path / "unhashed.pt")["actor"].keys() == payload["actor"].keys()
+    assert "no content hash" in capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""The physical-limit reference: compliant, better than PROPORTIONAL, within the bounds."""
+"""The reference: compliant (tight turns included), at least PROPORTIONAL, within the bounds."""
 
 import math
 
@@ -16,7 +16,7 @@ from .conftest import eval_config
 def test_optimal_respects_and_approaches_the_analytic_bounds():
     cfg = eval_config(
         "controllers=[optimal,proportional]",
-        "scenarios=[catch_up,spawn_ahead]",
+        "scenarios=[catch_up,spawn_ahead,turning]",
         "episodes=16",
         "batch_size=16",
         "record.episodes=0",
@@ -32,6 +32,10 @@ def test_optimal_respects_and_approaches_the_analytic_bounds():
     ):
         opt, prop = s[scenario]["optimal"], s[scenario]["proportional"]
         assert opt["compliant"] and opt["success_rate"] == 1.0
-        assert opt["mean_approach_speed"] > prop["mean_approach_speed"]
+        # PROPORTIONAL's own rollout is a candidate: the tuned gain is matched, within 1 %
+        assert opt["mean_approach_speed"] >= 0.99 * prop["mean_approach_speed"]
         assert opt["mean_approach_speed"] <= bound
         assert opt["mean_approach_speed"] >= 0.85 * tight  # close to the bound where it is tight
+    turning = s["turning"]["optimal"]  # turns at the tightest radius the validator accepts
+    assert turning["compliant"] and turning["success_rate"] == 1.0
+    assert turning["mean_approach_speed"] > s["turning"]["proportional"]["mean_approach_speed"]

@@ -15,6 +15,7 @@ TITLES = [
     "### CONT. RL vs DISCRETE RL",
     "### Safeguards",
     "### Generalization",
+    "### Tight turns",
     "### Worst-case time to join",
 ]
 
@@ -36,7 +37,7 @@ def test_quick_reproduction_writes_every_table_into_its_run_dir(tmp_path):
     assert (tmp_path / "paper_boxplots.png").stat().st_size > 0
     spawn = text.split("### Spawn ahead")[1].split("###")[0]
     ratio_row = next(line for line in spawn.splitlines() if line.startswith("| ours / PROP"))
-    assert ratio_row.split("|")[4].strip() == "1.00"  # PROPORTIONAL (3rd column) vs itself
+    assert ratio_row.split("|")[3].strip() == "1.00"  # PROPORTIONAL (2nd column) vs itself
     assert "SUPERVISED RL" in text and "optimal (reference)" in text
     after = published.read_bytes() if published.exists() else None
     assert after == before  # the quick form never overwrites the published results

@@ -14,11 +14,20 @@ from rlctl.envs.build import make_env
 from rlctl.evaluate.runner import run_episodes
 from rlctl.policies.registry import ControllerContext, make_controller
 from rlctl.schema.env import EnvSpec, validate_env, validate_scenario
+from rlctl.sim.physics import min_turn_radius
 
-from .conftest import eval_config
+from .conftest import POLICY, eval_config
 
 CFG = eval_config()
-SCENARIOS = ["train", "catch_up", "spawn_ahead", "full_trajectory", "out_of_domain", "close_up"]
+SCENARIOS = [
+    "train",
+    "catch_up",
+    "spawn_ahead",
+    "full_trajectory",
+    "turning",
+    "out_of_domain",
+    "close_up",
+]
 
 
 class Constant(nn.Module):
@@ -43,14 +52,22 @@ physics = st.fixed_dictionaries(
 )
 policies = st.one_of(
     st.just("random"),
+    st.just("shipped"),  # the shipped heading-only network, on its own action path
     st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
     st.sampled_from([(1.0, 1.0), (-1.0, -1.0), (0.5, 1.0), (-0.45, -1.0), (0.44, 1.0)]),
 )
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(scenario=st.sampled_from(SCENARIOS), phys=physics, policy=policies, seed=st.integers(0, 99))
-def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, policy, seed):
+@given(
+    scenario=st.sampled_from(SCENARIOS),
+    phys=physics,
+    policy=policies,
+    seed=st.integers(0, 99),
+    at_edge=st.booleans(),
+)
+def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, policy, seed, at_edge):
+    """``at_edge``: every swarm turn at the tightest radius the validator accepts."""
     vs = phys["swarm_speed"]
     env_spec = EnvSpec(
         swarm_speed=vs,
@@ -62,20 +79,21 @@ def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, poli
     )
     sc = copy.deepcopy(CFG.scenario[scenario])
     validate_env(env_spec)
-    # the swarm must stay followable with these physics: widen turns when needed
-    r_min = vs * env_spec.v_max / env_spec.a_lat_max  # the validator's bound
-    sc.swarm.turn_radius = [
-        max(sc.swarm.turn_radius[0], r_min),
-        max(sc.swarm.turn_radius[1], r_min),
-    ]
+    # the swarm must stay inside the guarantee's domain: widen turns when needed
+    r_min = min_turn_radius(env_spec.limits(), sc.offset_max)[0] * (1 + 1e-6)
+    if at_edge:
+        sc.swarm.turns = [max(sc.swarm.turns[0], 1), max(sc.swarm.turns[1], 2)]
+        sc.swarm.turn_radius = [r_min, r_min]
+    else:
+        sc.swarm.turn_radius = [max(r, r_min) for r in sc.swarm.turn_radius]
+    sc.swarm.curve_radius_min = max(sc.swarm.curve_radius_min, r_min)
     sc.max_steps = 4000
     validate_scenario("scenario", sc, env_spec)
     env = make_env(env_spec, sc, num_envs=32, seed=seed)
     lim = env.base_env.limits
-    if policy == "random":
-        guarded = make_controller(
-            "random+safeguards", ControllerContext(lim, CFG.control, CFG.safeguards), seed
-        )
+    if policy in ("random", "shipped"):
+        ctx = ControllerContext(lim, CFG.control, CFG.safeguards, policy=str(POLICY))
+        guarded = make_controller("random+safeguards" if policy == "random" else "rl", ctx, seed)
     else:
         inner = TensorDictModule(Constant(policy), in_keys=["speed"], out_keys=["action"])
         guarded = with_safeguards(inner, lim, CFG.control, CFG.safeguards)

@@ -1,4 +1,6 @@
-"""The shipped trained policy reproduces the paper's headline on spawn_ahead."""
+"""The shipped trained policies: compliant on spawn_ahead, faster than the tuned
+PROPORTIONAL by the margin their READMEs claim (heading-only + safeguards 1.5x; the
+full-action one only just, and slower than it on catch_up: see its README)."""
 
 from pathlib import Path
 
@@ -15,6 +17,10 @@ POLICIES = Path(__file__).resolve().parents[1] / "experiments" / "policies"
 SHIPPED = sorted(POLICIES.glob("*.pt"))
 
 
+CLAIMED_RATIO = {"sac_heading_safeguards": 1.5, "sac_full_action": 1.0}
+"""Spawn-ahead approach speed / the tuned PROPORTIONAL's, as each policy's README states."""
+
+
 @pytest.mark.parametrize("policy", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_policy_is_compliant_and_beats_proportional_by_zigzagging(policy):
     cfg = eval_config(
@@ -27,7 +33,8 @@ def test_shipped_policy_is_compliant_and_beats_proportional_by_zigzagging(policy
     rows, _ = evaluate(cfg)
     s = summarize(rows)["spawn_ahead"]
     assert s["rl"]["compliant"] and s["rl"]["success_rate"] == 1.0
-    assert s["rl"]["mean_approach_speed"] >= 1.5 * s["proportional"]["mean_approach_speed"]
+    ratio = CLAIMED_RATIO[policy.stem]
+    assert s["rl"]["mean_approach_speed"] >= ratio * s["proportional"]["mean_approach_speed"]
     assert s["rl"]["mean_zigzags"] > 0
 
 

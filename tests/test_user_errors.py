@@ -11,9 +11,9 @@ import torch
 from rlctl.apps.preflight import _resume_overrides, _value, lock_dir, lock_run_dir
 from rlctl.cli import main
 from rlctl.schema.checks import ConfigError
-from rlctl.train.checkpoint import latest_checkpoint, save_checkpoint
+from rlctl.train.checkpoint import latest_checkpoint, restore_best_policy, save_checkpoint
 
-from .conftest import POLICY
+from .conftest import POLICY, RLCTL
 
 CASES = [
     (["eval", "env.v_min=300"], "env.v_min=300.0 is invalid: allowed < env.v_max"),
@@ -54,15 +54,48 @@ CASES = [
     (["eval", "env.swarm_speed=300"], "env.swarm_speed=300.0 is invalid: allowed within"),
     (["eval", "env.distance_scale=0"], "env.distance_scale=0.0 is invalid"),
     (["eval", "scenario.catch_up.along=[5,1]"], "scenario.catch_up.along=[5.0, 1.0]"),
-    (["eval", "scenario.train.rel_heading=[-100,0]"], "scenario.train.rel_heading"),
-    (["eval", "scenario.train.speed=[10,20]"], "scenario.train.speed=[10.0, 20.0]"),
+    (
+        ["eval", "scenarios=[train]", "scenario.train.rel_heading=[-100,0]"],
+        "scenario.train.rel_heading",
+    ),
+    (
+        ["eval", "scenarios=[train]", "scenario.train.speed=[10,20]"],
+        "scenario.train.speed=[10.0, 20.0]",
+    ),
     (["eval", "scenario.close_up.end_distance=0"], "scenario.close_up.end_distance=0.0"),
-    (["eval", "scenario.train.offset_max=-1"], "scenario.train.offset_max=-1.0"),
-    (["eval", "scenario.train.max_distance=100"], "> the farthest spawn distance"),
-    (["eval", "scenario.train.swarm.turns=[0,200]"], "scenario.train.swarm.turns"),
-    (["eval", "scenario.train.swarm.turn_angle=[0,400]"], "scenario.train.swarm.turn_angle"),
-    (["eval", "scenario.train.swarm.curve_radius_min=500"], "curve_radius_min=500.0"),
+    (
+        ["eval", "scenarios=[train]", "scenario.train.offset_max=-1"],
+        "scenario.train.offset_max=-1.0",
+    ),
+    (
+        ["eval", "scenarios=[train]", "scenario.train.max_distance=100"],
+        "> the farthest spawn distance",
+    ),
+    (
+        ["eval", "scenarios=[train]", "scenario.train.swarm.turns=[0,200]"],
+        "scenario.train.swarm.turns",
+    ),
+    (
+        ["eval", "scenarios=[train]", "scenario.train.swarm.turn_angle=[0,400]"],
+        "scenario.train.swarm.turn_angle",
+    ),
+    (
+        ["eval", "scenarios=[train]", "scenario.train.swarm.curve_radius_min=500"],
+        "curve_radius_min=500.0",
+    ),
     (["eval", "control.gain=0"], "control.gain=0.0 is invalid: allowed > 0"),
+    (["eval", "safeguards.gain=-1"], "safeguards.gain=-1.0 is invalid: allowed > 0"),
+    (["eval", "safeguards.progress_ratio=0"], "safeguards.progress_ratio=0.0 is invalid"),
+    (["eval", "safeguards.speed_band=-5"], "safeguards.speed_band=-5.0 is invalid"),
+    (
+        ["eval", "scenarios=[turning]", "scenario.turning.swarm.turn_radius=[500,900]"],
+        "radii >= 933 m, set by swarm_speed * v_max / a_lat_max",
+    ),
+    (
+        ["eval", "scenarios=[train]", "scenario.train.swarm.turn_radius=[3000,9000]"],
+        "radii >= 5295 m, set by the outer set point",
+    ),
+    (["eval", "scenarios=[close_up]", "scenario.close_up.end_distance=1400"], "lies beyond it"),
     (["eval", "optimal.candidates=1"], "optimal.candidates=1 is invalid: allowed >= 2"),
     (["eval", "optimal.max_heading=95"], "optimal.max_heading=95.0 is invalid"),
     (["eval", "record.episodes=-1"], "record.episodes=-1 is invalid"),
@@ -147,6 +180,19 @@ def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, ca
     assert torch.load(found / "state.pt", weights_only=True)["frames"] == 256
 
 
+def test_a_resume_puts_back_the_best_policy_of_its_checkpoint(tmp_path):
+    """A best_policy.pt written after the last checkpoint belongs to frames the resume
+    re-runs: it goes back to the checkpoint's (or away, if the checkpoint had none)."""
+    save_checkpoint(tmp_path, 256, {"config": "x"}, lambda p: None)
+    (tmp_path / "best_policy.pt").write_bytes(b"best at 300 frames")
+    ckpt = save_checkpoint(tmp_path, 512, {"config": "x"}, lambda p: None)
+    (tmp_path / "best_policy.pt").write_bytes(b"best at 600 frames, after the checkpoint")
+    restore_best_policy(ckpt, tmp_path)
+    assert (tmp_path / "best_policy.pt").read_bytes() == b"best at 300 frames"
+    restore_best_policy(tmp_path / "checkpoints" / f"{256:012d}", tmp_path)
+    assert not (tmp_path / "best_policy.pt").exists()
+
+
 def test_an_error_found_inside_a_command_is_one_line_too(tmp_path, capsys, monkeypatch):
     """Past the pre-flight (bypassed here), the app itself reports a user error: exit 2."""
     monkeypatch.setattr("rlctl.cli.preflight", lambda command, rest: rest)
@@ -186,3 +232,19 @@ def test_a_fresh_training_into_a_run_directory_is_refused(tmp_path, capsys):
         main(["train", f"hydra.run.dir={tmp_path / 'run'}"])
     assert exit_.value.code == 2 and "resume=" in capsys.readouterr().err
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["checkpoints"]
+
+
+def test_a_bad_job_in_a_multirun_is_recorded_and_the_others_run(tmp_path):
+    """A user error in one job of an eval sweep: that job's FAILED, the next job runs."""
+    sweep = tmp_path / "s"
+    run = subprocess.run(
+        [RLCTL, "eval", "-m", "scenario.catch_up.max_steps=0,10", "scenarios=[catch_up]"]
+        + ["controllers=[proportional]", "episodes=2", "record.episodes=0", "progress=false"]
+        + [f"hydra.sweep.dir={sweep}"],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+    assert "max_steps=0 is invalid" in (sweep / "0" / "FAILED").read_text()
+    assert (sweep / "1" / "metrics.csv").exists()
+    assert "1 of 2 jobs not ok" in (sweep / "sweep.md").read_text()

@@ -33,6 +33,10 @@ def grid_states(spec: GridSpec, swarm_speed: float) -> TensorDict:
             "rel_heading": rel_heading,
             "speed": torch.full(shape, swarm_speed),
             "set_velocity": set_velocity,
+            "swarm_rate": torch.zeros(shape),
+            # random controllers draw from (episode, step): one "episode" per cell
+            "episode": torch.arange(rel_heading.numel()).reshape(shape),
+            "step_count": torch.zeros(*shape, 1, dtype=torch.int64),
         },
         batch_size=shape,
     )

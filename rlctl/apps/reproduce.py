@@ -1,6 +1,6 @@
 """``rlctl reproduce``: every table of the paper, with our parameters and the shipped policy.
 
-One batched evaluation of every controller the tables need on the four test scenarios,
+One batched evaluation of every controller the tables need on the five test scenarios,
 one 2000-episode spawn-ahead run for the worst-case table, then ``paper.md``: our numbers
 beside the paper's, the ratios to PROPORTIONAL (comparable across parameter sets), each
 controller as a fraction of the ``optimal`` reference, and whether our ordering agrees.
@@ -48,12 +48,15 @@ NAMES = {
     "random+safeguards": "RANDOM + safeguards",
     "supervised": "SUPERVISED RL",
     "proportional": "PROPORTIONAL",
+    "proportional_paper": "PROPORTIONAL γ=0.01",
+    "proportional+safeguards": "PROPORTIONAL + safeguards",
     "pursuit": "PURSUIT",
     "optimal": "optimal (reference)",
 }
+BASELINES = ["proportional", "proportional_paper", "proportional+safeguards", "pursuit"]
 TABLES = [
-    ("Catch-up", "catch_up", ["rl", "pursuit", "proportional", "optimal"]),
-    ("Spawn ahead", "spawn_ahead", ["rl", "pursuit", "proportional", "optimal"]),
+    ("Catch-up", "catch_up", ["rl", *BASELINES, "optimal"]),
+    ("Spawn ahead", "spawn_ahead", ["rl", *BASELINES, "optimal"]),
     ("CONT. RL vs DISCRETE RL (spawn ahead)", "spawn_ahead", ["rl", "grid"]),
     (
         "Safeguards (spawn ahead)",
@@ -63,26 +66,33 @@ TABLES = [
     (
         "Generalization (full trajectory)",
         "full_trajectory",
-        ["proportional", "supervised", "optimal"],
+        ["rl", "supervised", *BASELINES[:3], "optimal"],
+    ),
+    (
+        "Tight turns (beyond the paper)",
+        "turning",
+        ["rl", "supervised", "grid+safeguards", *BASELINES[:3], "optimal"],
     ),
 ]
 WHY = {
-    ("rl", "catch_up"): "our PROPORTIONAL saturates at v_max only until gamma * d < v_max - V_s "
-    "(6 km) and then closes exponentially with time constant 1/gamma = 100 s, which costs it "
-    "about a fifth of the reference (see `ours / optimal`); the paper's PROPORTIONAL, with "
-    "unpublished parameters, lost less there.",
-    ("random+safeguards", "spawn_ahead"): "our safeguards are stronger than the paper's: the "
-    "speed rule holds v_min while the drone is ahead, and the convergence rule (ours) hands "
-    "any command that closes slower than half of PROPORTIONAL's rate back to PROPORTIONAL, "
-    "so random headings become a weave at minimum speed, which is fast when ahead.",
+    ("pursuit", "catch_up"): "PROPORTIONAL runs at the gain tuned on `train` (γ = 0.3), "
+    "which flies the catch-up at the physical limit (its lower bound / time to join equals "
+    "`optimal`'s); at the paper-style γ = 0.01 (column PROPORTIONAL γ=0.01) it is slower "
+    "than PURSUIT, as the paper's PROPORTIONAL was.",
+    ("supervised", "full_trajectory"): "against PROPORTIONAL at γ = 0.01 (its column) "
+    "SUPERVISED RL is faster, as in the paper; PROPORTIONAL at the tuned γ = 0.3 is as fast "
+    "or faster. `optimal`'s column shows room above both: our RL zones do not take it.",
+    ("random+safeguards", "spawn_ahead"): "our speed safeguard holds v_min while the drone "
+    "is ahead, so random headings, cut to the compliant cone by the direction safeguard, "
+    "become a weave at minimum speed, which is fast when ahead "
+    "(experiments/results/attribution.md measures each rule off in turn).",
     ("grid+safeguards", "spawn_ahead"): "the paper put the safeguards on a network trained "
     "without them; ours is the heading-only policy trained with them (paper III.B.c), and it "
-    "leans on them: 59 % of its grid cells' raw headings point against the swarm and the "
-    "direction safeguard overrides every one (experiments/results/explainability.md).",
+    "leans on them (experiments/results/explainability.md).",
 }
 """Known reasons for our orderings that differ from the paper's, by (controller, scenario)."""
 
-CONT_CONTROLLERS = ["rl", "grid", "proportional", "pursuit", "random+safeguards", "optimal"]
+CONT_CONTROLLERS = ["rl", "grid", *BASELINES, "random+safeguards", "optimal"]
 """From ``policy`` (full action) and its grid."""
 SAFE_CONTROLLERS = ["grid", "supervised"]
 """From ``safeguarded_policy``'s grid: its ``grid`` is the paper's DISCRETE RL + safeguards."""
@@ -94,6 +104,14 @@ def _speed(s: dict) -> str:
         return "—"
     value = f"{s['mean_approach_speed']:.1f}"
     return value if s["compliant"] else f"× ({value})"
+
+
+def _bound(s: dict) -> str:
+    """Mean certified lower bound / time to join: 1.00 would be the physical limit."""
+    share = s["mean_bound_share"]
+    if share is None:
+        return "—"
+    return f"{share:.2f}" if s["compliant"] else f"× ({share:.2f})"
 
 
 def _paper(v) -> str:
@@ -116,7 +134,7 @@ def speed_table(title, scenario, controllers, summary, n) -> list[str]:
         "|---" * (len(controllers) + 1) + "|",
         "| ours (m/s) | " + " | ".join(_speed(ours[c]) for c in controllers) + " |",
         "| paper (m/s) | " + " | ".join(_paper(paper.get(c, "—")) for c in controllers) + " |",
-        "| ours / PROPORTIONAL | "
+        "| ours / PROPORTIONAL (γ tuned on train) | "
         + " | ".join(f"{ours[c]['mean_approach_speed'] / prop:.2f}" for c in controllers)
         + " |",
         "| paper / PROPORTIONAL | "
@@ -137,6 +155,9 @@ def speed_table(title, scenario, controllers, summary, n) -> list[str]:
             )
             + " |"
         )
+    lines.append(
+        "| lower bound / time to join | " + " | ".join(_bound(ours[c]) for c in controllers) + " |"
+    )
     notes = []
     for c, ref in [(c, "proportional") for c in controllers] + [("grid+safeguards", "rl")]:
         if c == ref or c not in controllers or ref not in controllers:
@@ -151,43 +172,49 @@ def speed_table(title, scenario, controllers, summary, n) -> list[str]:
                 f"{'slower' if ours_wins else 'faster'} in the paper. Why: "
                 + WHY.get((c, scenario), "not analysed yet.")
             )
-    lines += (
-        [""]
-        + ([f"Disagreement with the paper: {n}" for n in notes] or ["Same ordering as the paper."])
-        + [""]
-    )
+    if not any(isinstance(paper.get(c), int) for c in controllers):
+        verdict = ["Beyond the paper: it has no numbers to compare with."]
+    else:
+        verdict = [f"Disagreement with the paper: {n}" for n in notes] or [
+            "Same ordering as the paper."
+        ]
+    lines += [""] + verdict + [""]
     return lines
 
 
 def close_up_table(summary, rows, n) -> list[str]:
-    """Markdown lines of the close-up table: joined within 5 m, worst final distance (m).
-
-    ``rows`` are the per-episode metric rows: the worst final distance is read from them.
-    """
-    lines = [
-        f"### Close-up precision ({n} episodes, ends at 5 m)",
-        "",
-        "| | CONT. RL | PURSUIT | PROPORTIONAL |",
-        "|---|---|---|---|",
-    ]
-    by = {
-        c: [
+    """Markdown lines of the close-up table, every controller: joined within 5 m, worst
+    time to join and worst final distance (m, read from the per-episode ``rows``)."""
+    s = summary["close_up"]
+    names = list(s)
+    worst = {
+        c: max(
             float(r["final_distance"])
             for r in rows
             if r["scenario"] == "close_up" and r["controller"] == c
-        ]
-        for c in ("rl", "pursuit", "proportional")
+        )
+        for c in names
     }
-    s = summary["close_up"]
-    lines.append(
+    lines = [
+        f"### Close-up precision ({n} episodes, ends at 5 m)",
+        "",
+        "| | " + " | ".join(NAMES[c] for c in names) + " |",
+        "|---" * (len(names) + 1) + "|",
         "| joined within 5 m | "
-        + " | ".join(f"{100 * s[c]['success_rate']:.1f} %" for c in by)
-        + " |"
-    )
-    lines.append(
-        "| worst final distance (m) | " + " | ".join(f"{max(v):.1f}" for v in by.values()) + " |"
-    )
-    lines += ["| paper | oscillates within ~50 m | 5 m | 2 m |", ""]
+        + " | ".join(f"{100 * s[c]['success_rate']:.1f} %" for c in names)
+        + " |",
+        "| worst-case time to join (s) | "
+        + " | ".join(
+            "—" if s[c]["worst_time_to_join"] is None else f"{s[c]['worst_time_to_join']:.0f}"
+            for c in names
+        )
+        + " |",
+        "| worst final distance (m) | " + " | ".join(f"{worst[c]:.1f}" for c in names) + " |",
+        "| mean zigzags | " + " | ".join(f"{s[c]['mean_zigzags']:.1f}" for c in names) + " |",
+        "",
+        "Paper: CONT. RL oscillates within ~50 m, PURSUIT reaches 5 m, PROPORTIONAL 2 m.",
+        "",
+    ]
     return lines
 
 
@@ -205,7 +232,7 @@ def worst_table(summary, n) -> list[str]:
         "|---" * 5 + "|",
         "| ours (s) | " + " | ".join("—" if w is None else f"{w:.0f}" for w in worst) + " |",
         "| paper (s) | " + " | ".join(str(PAPER["worst_case"][c]) for c in WORST) + " |",
-        "| ours / PROPORTIONAL | "
+        "| ours / PROPORTIONAL (γ tuned on train) | "
         + " | ".join(
             "—" if w is None or worst[-1] is None else f"{w / worst[-1]:.2f}" for w in worst
         )
@@ -236,7 +263,7 @@ def run_reproduce(cfg: ReproduceConfig, run_dir: Path) -> Path:
     base = replace(
         base,
         record=replace(cfg.record, episodes=0),
-        scenarios=["catch_up", "close_up", "spawn_ahead", "full_trajectory"],
+        scenarios=["catch_up", "close_up", "spawn_ahead", "full_trajectory", "turning"],
     )
 
     def run(controllers, grid, policy=None, **changes):

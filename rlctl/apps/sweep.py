@@ -13,6 +13,13 @@ from rlctl.output.atomic import atomic_write_text
 
 FAILED = "FAILED"
 """File a failed job leaves in its run directory: the traceback."""
+DONE = ".rlctl-done"
+"""File a job that ran to its end leaves in its run directory (any command)."""
+
+
+def record_success(run_dir: Path) -> None:
+    """Mark ``run_dir`` as a finished job, for ``job_status``."""
+    atomic_write_text(run_dir / DONE, "")
 
 
 def record_failure(run_dir: Path, err: BaseException) -> None:
@@ -28,7 +35,7 @@ def job_status(run_dir: Path) -> tuple[str, str]:
     if failed.exists():
         lines = [line for line in failed.read_text().splitlines() if line.strip()]
         return "failed", lines[-1] if lines else ""
-    if (run_dir / "eval" / "summary.json").exists() or (run_dir / "summary.json").exists():
+    if (run_dir / DONE).exists() or (run_dir / "eval" / "summary.json").exists():
         return "ok", ""
     return "unfinished", ""
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from rlctl.evaluate.metrics import ATTRIBUTION_COLUMNS
+from rlctl.evaluate.metrics import ATTRIBUTION_COLUMNS, EPISODE_COLUMNS
 from rlctl.evaluate.report import CSV_COLUMNS
 
 IGNORED = ("seed", "resume", "progress", "policy", "grid")
@@ -101,7 +101,11 @@ def checked_metrics(path: Path, config: dict) -> list[dict]:
             header, rows = reader.fieldnames, list(reader)
     except (OSError, UnicodeDecodeError, csv.Error) as err:
         raise CompareError(f"{path}: unreadable ({err})") from None
-    newer = [*ATTRIBUTION_COLUMNS, "out_of_grid"]  # older runs lack them and still compare
+    newer = [
+        *ATTRIBUTION_COLUMNS,
+        *EPISODE_COLUMNS,
+        "out_of_grid",
+    ]  # older runs lack them and still compare
     missing = [c for c in CSV_COLUMNS if c not in newer and c not in (header or [])]
     if missing:
         raise CompareError(f"{path}: not a metrics.csv of rlctl (no column {missing[0]!r})")

@@ -10,8 +10,8 @@ defaults:
   - library@hydra: run_dirs
   - _self_
 
-scenarios: [catch_up, close_up, spawn_ahead, full_trajectory, out_of_domain]
-controllers: [proportional, pursuit, random+safeguards]
+scenarios: [catch_up, close_up, spawn_ahead, full_trajectory, turning, out_of_domain]
+controllers: [proportional, proportional+safeguards, proportional_paper, pursuit, random+safeguards]
 
 hydra:
   job:

@@ -22,6 +22,3 @@ defaults:
 hydra:
   job:
     name: train
-  callbacks:
-    sweep_report:
-      _target_: rlctl.apps.sweep.SweepReport

@@ -14,9 +14,29 @@ from torch import nn
 
 from rlctl.schema.control import ControlSpec
 from rlctl.sim.physics import FlightLimits, compliant_cone, normalize_command
+from rlctl.sim.random import episode_keys, mix, uniform
 
 CONTROLLER_KEYS = ["rel_pos", "rel_heading", "speed", "set_velocity"]
 """The env keys every controller reads (swarm frame, physical units)."""
+EPISODE_KEYS = ["episode", "step_count"]
+"""What a random controller also reads, so that its draws depend on (seed, episode, step)
+and not on the batch it runs in (a module's ``in_keys`` attribute lists all its keys)."""
+
+
+PAPER_GAIN = 0.01
+"""PROPORTIONAL's gain before tuning (1/s), kept as ``proportional_paper`` to compare with;
+``control.gain`` defaults to the gain tuned on the training scenario
+(experiments/results/baselines.md)."""
+
+
+def module_keys(module: nn.Module) -> list[str]:
+    """The env keys a controller module reads, in its ``forward`` order."""
+    return list(getattr(module, "in_keys", CONTROLLER_KEYS))
+
+
+def step_keys(seed: int, episode: torch.Tensor, step_count: torch.Tensor) -> torch.Tensor:
+    """Counter-based key ``[N]`` of each env's current (episode, step) under ``seed``."""
+    return mix(episode_keys(seed, episode) ^ step_count.reshape(episode.shape))
 
 
 def proportional_command(
@@ -52,7 +72,8 @@ class Proportional(nn.Module):
 
 
 class Pursuit(nn.Module):
-    """Predictive pursuit: head for a point ahead of the set position, speed up when behind.
+    """Predictive pursuit: head for a point ahead of the set position, speed up when behind
+    (speed = the set point's speed - pursuit_gain * along-track offset).
 
     It ignores the direction constraint on purpose: it is the paper's naive baseline.
     """
@@ -64,17 +85,21 @@ class Pursuit(nn.Module):
     def forward(self, rel_pos, rel_heading, speed, set_velocity):
         aim = set_velocity * self.control.pursuit_lookahead - rel_pos
         heading = torch.atan2(aim[..., 1], aim[..., 0])
-        along = self.limits.swarm_speed - self.control.pursuit_gain * rel_pos[..., 0]
+        # the set point's own speed, not V_s: on a curve or off-centre in a turn they differ,
+        # and a pursuer matching V_s settles at a standing offset (it never closes to 5 m)
+        along = set_velocity.norm(dim=-1) - self.control.pursuit_gain * rel_pos[..., 0]
         cmd_speed = along.clamp(self.limits.v_min, self.limits.v_max)
         return normalize_command(heading, cmd_speed, self.limits)
 
 
 class RandomController(nn.Module):
-    """Uniform random actions in [-1, 1]^2 from its own seeded generator."""
+    """Uniform random actions in [-1, 1]^2, a pure function of (seed, episode, step)."""
+
+    in_keys = CONTROLLER_KEYS + EPISODE_KEYS
 
     def __init__(self, seed: int = 0):
         super().__init__()
-        self.gen = torch.Generator().manual_seed(seed)
+        self.seed = seed
 
-    def forward(self, rel_pos, rel_heading, speed, set_velocity):
-        return torch.rand(*speed.shape, 2, generator=self.gen) * 2 - 1
+    def forward(self, rel_pos, rel_heading, speed, set_velocity, episode, step_count):
+        return uniform(step_keys(self.seed, episode, step_count), "action", 2) * 2 - 1

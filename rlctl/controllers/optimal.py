@@ -7,8 +7,10 @@ plan that joins soonest (or, if none joins within the horizon, ends closest in t
 units), and flies its first command. Plans are two constant (heading, speed) segments with
 compliant headings (|heading| <= 90 deg), plus PROPORTIONAL's own rollout and the previous
 best plan shifted by a step (so the reference is never worse than either). The swarm is
-predicted straight at its current velocity over the horizon: exact on straights and
-single-drone catch-ups, approximate in turns.
+predicted turning at its current rate (``swarm_rate``, the plan segment in force): exact
+until the segment ends; a plan that breaks the direction constraint in its rollout is
+never chosen over one that does not (predicting the swarm straight, the 89.5 deg plans
+broke it in tight turns).
 """
 
 from __future__ import annotations
@@ -18,26 +20,34 @@ import math
 import torch
 from torch import nn
 
-from rlctl.controllers.baselines import proportional_command
+from rlctl.controllers.baselines import (
+    CONTROLLER_KEYS,
+    EPISODE_KEYS,
+    proportional_command,
+    step_keys,
+)
 from rlctl.schema.control import ControlSpec, OptimalSpec
-from rlctl.sim.physics import integrate, normalize_command
+from rlctl.sim.physics import advance_swarm, integrate, normalize_command
+from rlctl.sim.random import uniform
 
 
 class Optimal(nn.Module):
     """The MPC reference; ``end_distance`` is the scenario's join distance (m)."""
 
+    in_keys = [*CONTROLLER_KEYS, "swarm_rate", *EPISODE_KEYS]
+
     def __init__(self, limits, control: ControlSpec, end_distance: float, spec=None, seed=0):
         super().__init__()
         self.limits, self.control, self.spec = limits, control, spec or OptimalSpec()
         self.end_distance = end_distance
-        self.gen = torch.Generator().manual_seed(seed)
+        self.seed = seed
         self.previous: tuple[torch.Tensor, torch.Tensor] | None = None
 
-    def _plans(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def _plans(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Headings and speeds ``[n, K, H]`` of K random two-segment plans per env."""
-        k, h, lim = self.spec.candidates, self.spec.horizon, self.limits
+        n, k, h, lim = keys.shape[0], self.spec.candidates, self.spec.horizon, self.limits
         cone = math.radians(self.spec.max_heading)
-        u = torch.rand(n, k, 5, generator=self.gen)
+        u = uniform(keys, "plans", k * 5).reshape(n, k, 5)
         psi = (2 * u[..., :2] - 1) * cone
         psi = torch.where(u[..., 2:4] < 0.25, torch.sign(psi) * cone, psi)  # edges often
         speed = torch.where(u[..., 2:4] < 0.5, lim.v_min, lim.v_max)
@@ -47,43 +57,62 @@ class Optimal(nn.Module):
         return heading, torch.where(first, speed[..., :1], speed[..., 1:2])
 
     @torch.no_grad()
-    def forward(self, rel_pos, rel_heading, speed, set_velocity):
+    def forward(self, rel_pos, rel_heading, speed, set_velocity, swarm_rate, episode, step_count):
         """Normalized first command of each env's best plan; inputs ``[N]`` / ``[N, 2]``.
 
         Stateful: the best plan seeds the next call while the batch size stays ``N``, so build one
         module per batch of episodes (the registry does).
         """
         n, lim = rel_pos.shape[0], self.limits
-        headings, speeds = self._plans(n)
+        headings, speeds = self._plans(step_keys(self.seed, episode, step_count))
         if self.previous is not None and self.previous[0].shape[0] == n:
             prev_h, prev_v = (torch.cat((p[:, 1:], p[:, -1:]), dim=1) for p in self.previous)
             headings[:, 0], speeds[:, 0] = prev_h, prev_v
-        k, h = headings.shape[1], headings.shape[2]
-        x = rel_pos[:, None, 0].expand(n, k).clone()
-        y = rel_pos[:, None, 1].expand(n, k).clone()
-        psi = rel_heading[:, None].expand(n, k).clone()
-        v = speed[:, None].expand(n, k).clone()
-        zero = torch.zeros(n, k)
-        vel = set_velocity[:, None, :].expand(n, k, 2)
-        cost = torch.full((n, k), math.inf)
-        prop_h = torch.empty(n, h)
-        prop_v = torch.empty(n, h)
-        for t in range(h):
-            # the last candidate flies PROPORTIONAL's rule along its own rollout
-            ph, pv = proportional_command(
-                torch.stack((x[:, -1], y[:, -1]), -1), set_velocity, lim, self.control
-            )
-            prop_h[:, t], prop_v[:, t] = ph, pv
-            headings[:, -1, t], speeds[:, -1, t] = ph, pv
-            wx, wy, psi, v, _ = integrate(
-                x, y, psi, v, zero, zero, headings[..., t], speeds[..., t], lim
-            )
-            x, y = wx - vel[..., 0] * lim.dt, wy - vel[..., 1] * lim.dt
-            joined = torch.hypot(x, y) <= self.end_distance
-            cost = torch.where(joined & cost.isinf(), float(t + 1), cost)
-        to_go = h + torch.hypot(x, y) / math.hypot(lim.swarm_speed, lim.v_max)  # lower bound
+        h = headings.shape[2]
+        cost, end_gap = self._rollouts(
+            rel_pos, rel_heading, speed, set_velocity, swarm_rate, headings, speeds
+        )
+        to_go = h + end_gap / math.hypot(lim.swarm_speed, lim.v_max)  # lower bound
         cost = torch.where(cost.isinf(), to_go, cost)
         best = cost.argmin(dim=1)
         rows = torch.arange(n)
         self.previous = (headings[rows, best], speeds[rows, best])
         return normalize_command(headings[rows, best, 0], speeds[rows, best, 0], lim)
+
+    def _rollouts(self, rel_pos, rel_heading, speed, set_velocity, rate, headings, speeds):
+        """Fly every plan ``[n, K, H]`` in the frame of the swarm now, with the swarm turning
+        at its current ``rate``: the set point rides its circle, the commands are relative
+        to the turning swarm. Returns (join step or inf; inf for a plan that breaks the
+        direction constraint and nothing else is left, 1e9) and the distance at the end.
+
+        The last plan is rewritten on the fly: PROPORTIONAL's rule along its own rollout.
+        """
+        lim = self.limits
+        n, k, h = headings.shape
+        x = rel_pos[:, None, 0].expand(n, k).clone()
+        y = rel_pos[:, None, 1].expand(n, k).clone()
+        psi = rel_heading[:, None].expand(n, k).clone()
+        v = speed[:, None].expand(n, k).clone()
+        rate = rate[:, None].expand(n, k)
+        swarm = torch.zeros(n, k)
+        sp_x, sp_y = torch.zeros(n, k), torch.zeros(n, k)
+        sp_dir = torch.atan2(set_velocity[:, 1], set_velocity[:, 0])[:, None].expand(n, k)
+        sp_speed = set_velocity.norm(dim=-1)[:, None].expand(n, k)
+        cost = torch.full((n, k), math.inf)
+        broke = torch.zeros(n, k, dtype=torch.bool)
+        for t in range(h):
+            c, s = torch.cos(swarm[:, -1]), torch.sin(swarm[:, -1])
+            gx, gy = x[:, -1] - sp_x[:, -1], y[:, -1] - sp_y[:, -1]
+            rel = torch.stack((c * gx + s * gy, c * gy - s * gx), -1)  # in the swarm frame
+            ph, pv = proportional_command(rel, set_velocity, lim, self.control)
+            headings[:, -1, t], speeds[:, -1, t] = ph, pv
+            x, y, psi, v, violation = integrate(
+                x, y, psi, v, swarm, rate, headings[..., t], speeds[..., t], lim
+            )
+            sp_x, sp_y, sp_dir = advance_swarm(sp_x, sp_y, sp_dir, rate, sp_speed, lim.dt)
+            swarm = swarm + rate * lim.dt
+            broke |= violation
+            joined = (torch.hypot(x - sp_x, y - sp_y) <= self.end_distance) & ~broke
+            cost = torch.where(joined & cost.isinf(), float(t + 1), cost)
+        gap = torch.where(broke, 1e9, torch.hypot(x - sp_x, y - sp_y))
+        return cost, gap

@@ -3,7 +3,8 @@
 The paper's two rules, plus one of ours that the guarantee needs:
 
 - **direction**: when the drone's heading or the command leaves the compliant cone
-  (|heading| <= 90 deg - ``control.cone_margin``), PROPORTIONAL overrides until both are
+  (|heading| <= 90 deg - ``control.cone_margin``), PROPORTIONAL (at ``safeguards.gain``)
+  overrides until both are
   back inside;
 - **speed**: minimum speed when the drone is ahead of its set position, maximum when it is
   behind, PROPORTIONAL's speed inside a band of ``speed_band`` metres around it (a pure
@@ -20,6 +21,7 @@ the controller wrapper and the env transform.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -51,8 +53,13 @@ def apply_safeguards(
     control: ControlSpec,
     spec: SafeguardSpec,
 ):
-    """Return the safe (heading, speed) command and the flags of the rules that acted."""
-    prop_heading, prop_speed = proportional_command(rel_pos, set_velocity, limits, control)
+    """Return the safe (heading, speed) command and the flags of the rules that acted.
+
+    The PROPORTIONAL they hand over to flies at ``spec.gain``, not the baseline's tuned
+    ``control.gain``: a near-bang-bang fallback would take over most steps (see SafeguardSpec).
+    """
+    fallback = replace(control, gain=spec.gain)
+    prop_heading, prop_speed = proportional_command(rel_pos, set_velocity, limits, fallback)
     heading, speed = wrap_angle(cmd_heading), cmd_speed
     no = torch.zeros_like(cmd_speed, dtype=torch.bool)
     speed_flag = direction_flag = convergence_flag = no

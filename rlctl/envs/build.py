@@ -22,6 +22,7 @@ def make_env(
     *,
     num_envs: int,
     seed: int = 0,
+    first_episode: int = 0,
     reward: RewardSpec | None = None,
     safeguards: SafeguardSpec | None = None,
     control: ControlSpec | None = None,
@@ -29,13 +30,21 @@ def make_env(
 ) -> TransformedEnv:
     """The env every policy sees: observation in [-1, 1]^5, action in [-1, 1]^2 (or ^1).
 
+    Env ``i`` flies episodes ``first_episode + i, + num_envs, ...`` of ``seed``: an episode
+    is the same whatever the batch it runs in (``rlctl.sim.random``).
     ``safeguards`` puts the safeguards on the action path (the trained heading-only variant);
     ``heading_only`` exposes a heading action, the speed then comes from the speed safeguard.
     """
     limits = env.limits()
     reward = reward or RewardSpec()
     base = DroneFormationEnv(
-        limits, scenario, num_envs, env.max_steps, seed, compile_step=env.compile
+        limits,
+        scenario,
+        num_envs,
+        env.max_steps,
+        seed,
+        compile_step=env.compile,
+        first_episode=first_episode,
     )
     transforms = []
     if safeguards is not None:

@@ -15,6 +15,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from rlctl.sim.bounds import join_time_lower_bound
 from rlctl.sim.physics import (
     FlightLimits,
     advance_swarm,
@@ -22,11 +23,20 @@ from rlctl.sim.physics import (
     integrate,
     wrap_angle,
 )
+from rlctl.sim.random import EpisodeStream
 from rlctl.sim.scenario import ScenarioSpec, sample_initial_state
 from rlctl.sim.swarm import concat_plans, sample_plan, turn_rate
 
 _VECTORS = ("rel_pos", "set_velocity", "drone_pos", "swarm_pos", "set_pos")
-_SCALARS = ("rel_heading", "speed", "distance", "drone_heading", "swarm_heading", "time")
+_SCALARS = (
+    "rel_heading",
+    "speed",
+    "distance",
+    "drone_heading",
+    "swarm_heading",
+    "swarm_rate",
+    "time",
+)
 _DIAGNOSTICS = ("accel", "turn_rate")  # mean over the control step
 
 
@@ -49,12 +59,13 @@ class DroneFormationEnv(EnvBase):
         seed: int = 0,
         device: str = "cpu",
         compile_step: bool = False,
+        first_episode: int = 0,
     ):
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         self.limits = limits
         self.scenario = scenario
         self.max_steps = scenario.max_steps or max_steps
-        self.rng = torch.Generator()
+        self.rng = EpisodeStream(num_envs, first_episode)
         self._make_specs()
         self._state: dict[str, torch.Tensor] = {}
         self._plan = None
@@ -74,6 +85,7 @@ class DroneFormationEnv(EnvBase):
         obs.update({k: Unbounded(shape=n) for k in _SCALARS + _DIAGNOSTICS})
         obs["violation"] = Binary(n=1, shape=(*n, 1), dtype=torch.bool)
         obs["step_count"] = Unbounded(shape=(*n, 1), dtype=torch.int64)
+        obs["episode"] = Unbounded(shape=n, dtype=torch.int64)
         self.observation_spec = Composite(obs, shape=n)
         self.reward_spec = Unbounded(shape=(*n, 1))
         self.done_spec = Composite(
@@ -90,10 +102,11 @@ class DroneFormationEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n = self.batch_size[0]
         mask = None
-        if tensordict is not None and "_reset" in tensordict:
-            mask = tensordict.get("_reset").reshape(n)
-        init = sample_initial_state(self.scenario, self.limits, n, self.rng)
-        plan = sample_plan(self.scenario.swarm, n, self.limits.swarm_speed, self.rng)
+        if tensordict is not None and "_reset" in tensordict and self._state:
+            mask = tensordict.get("_reset").reshape(n)  # a first reset draws every env
+        episode, keys = self.rng.draw(mask)
+        init = sample_initial_state(self.scenario, self.limits, keys)
+        plan = sample_plan(self.scenario.swarm, keys, self.limits.swarm_speed)
         zeros = torch.zeros(n)
         # Structure of arrays: every entry is a contiguous [N] tensor, so the compiled step
         # runs one vectorized loop over the drones.
@@ -109,6 +122,7 @@ class DroneFormationEnv(EnvBase):
             "swarm_heading": init.swarm_heading,
             "time": zeros,
             "step_count": torch.zeros(n, dtype=torch.int64),
+            "episode": episode,
         }
         if mask is None or not self._state:
             self._state, self._plan = fresh, plan
@@ -134,6 +148,24 @@ class DroneFormationEnv(EnvBase):
         )
         # fresh kernel outputs of the right shapes: skip the per-entry validation
         return TensorDict._new_unsafe(out, batch_size=self.batch_size)
+
+    def join_time_bound(self) -> torch.Tensor:
+        """Per env, the certified lower bound on the time to join of the episodes just
+        reset (s; ``rlctl.sim.bounds``): no compliant controller joins sooner."""
+        plan = self._plan
+        return join_time_lower_bound(
+            self._state,
+            plan.seg_end,
+            plan.seg_rate,
+            self.limits,
+            self.scenario.end_distance,
+            self.max_steps,
+        )
+
+    def turns_seen(self, steps: torch.Tensor) -> torch.Tensor:
+        """Per env, the swarm turns begun within the first ``steps`` ``[N]`` control steps."""
+        straight = self.limits.swarm_speed / self.scenario.swarm.curve_radius_min
+        return self._plan.turns_begun(steps * self.limits.dt, straight * (1 + 1e-6))
 
     def _observe(self, violation, accel, turn_rate) -> TensorDict:
         out = observe(self._state, self._plan.turn_rate(self._state["time"]), self.limits)
@@ -161,6 +193,7 @@ def observe(s: dict, rate: torch.Tensor, lim: FlightLimits) -> dict:
         "distance": torch.hypot(rx, ry),
         # Set-point velocity in the swarm frame: V_s e_x + omega x offset.
         "set_velocity": _pair(lim.swarm_speed - rate * oy, rate * ox),
+        "swarm_rate": rate,
         "drone_pos": _pair(s["x"], s["y"]),
         "drone_heading": s["heading"],
         "swarm_pos": _pair(s["swarm_x"], s["swarm_y"]),
@@ -168,6 +201,7 @@ def observe(s: dict, rate: torch.Tensor, lim: FlightLimits) -> dict:
         "set_pos": _pair(s["swarm_x"] + c * ox - sn * oy, s["swarm_y"] + sn * ox + c * oy),
         "time": s["time"],
         "step_count": s["step_count"].unsqueeze(-1),
+        "episode": s["episode"],
     }
 
 
@@ -208,6 +242,7 @@ def advance(s: dict, seg_end, seg_rate, action, lim: FlightLimits, ends: tuple):
         "swarm_heading": wrap_angle(swarm_heading),
         "time": s["time"] + lim.dt,
         "step_count": s["step_count"] + 1,
+        "episode": s["episode"],
     }
     out = observe(new, turn_rate(seg_end, seg_rate, new["time"]), lim)
     out["accel"] = (speed - s["speed"]) / lim.dt

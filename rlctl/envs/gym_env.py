@@ -62,7 +62,7 @@ class DroneFormationGymEnv(gymnasium.Env):
     ``env`` / ``reward`` override fields of ``EnvSpec`` / ``RewardSpec`` (a batch of one).
     ``heading_only`` exposes a heading action and puts the safeguards on the action
     path (the speed then comes from the speed safeguard). Actions are clipped to the action
-    space. ``reset(seed=s)`` reseeds the torch generator, so a seed fixes the episode.
+    space. ``reset(seed=s)`` restarts the episode stream of seed s, so a seed fixes the episode.
     """
 
     metadata = {"render_modes": []}

@@ -17,6 +17,11 @@ ATTRIBUTION_COLUMNS = [
 direction or convergence override), each safeguard rule, and for ``supervised`` the
 learned zones (on the grid, not overridden; empty for other controllers)."""
 
+EPISODE_COLUMNS = ["start_distance", "time_bound", "turns_seen"]
+"""What the episode asked, whoever flew it: the distance at spawn (m), the certified lower
+bound on its time to join (s, ``rlctl.sim.bounds``; inf: even the relaxation cannot join in
+time) and the swarm turns begun before it ended."""
+
 METRIC_COLUMNS = [
     "approach_speed",
     "success",
@@ -28,6 +33,7 @@ METRIC_COLUMNS = [
     "steps",
     "out_of_grid",
     *ATTRIBUTION_COLUMNS,
+    *EPISODE_COLUMNS,
 ]
 
 

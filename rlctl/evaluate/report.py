@@ -61,8 +61,21 @@ def summarize(rows: list[dict]) -> dict:
                 "mean_zigzags": sum(float(r["zigzags"]) for r in episodes) / n,
                 "mean_out_of_grid_steps": sum(float(r.get("out_of_grid", 0)) for r in episodes) / n,
                 **{f"mean_{k}": _mean(episodes, k) for k in ATTRIBUTION_COLUMNS},
+                "mean_bound_share": _bound_share(episodes),
+                "mean_turns_seen": _mean(episodes, "turns_seen"),
             }
     return summary
+
+
+def _bound_share(rows: list[dict]) -> float | None:
+    """Mean over joined episodes of lower bound / time to join: 1 = at the certified limit."""
+    shares = [
+        float(r["time_bound"]) / float(r["time_to_join"])
+        for r in rows
+        if truthy(r["success"]) and r.get("time_bound") not in (None, "")
+    ]
+    shares = [s for s in shares if math.isfinite(s)]  # a violating join may beat an inf bound
+    return sum(shares) / len(shares) if shares else None
 
 
 def _mean(rows: list[dict], key: str) -> float | None:
@@ -110,6 +123,12 @@ def summary_markdown(summary: dict) -> str:
                 f"{s['worst_time_to_join']:.0f}" if s["worst_time_to_join"] is not None else "—"
             ),
             "mean zigzags": lambda s: f"{s['mean_zigzags']:.1f}",
+            # the bound holds for compliant flight only: a violating controller may beat it
+            "lower bound / time to join (mean %, joined)": lambda s: (
+                _pct(s["mean_bound_share"])
+                if s["compliant"]
+                else f"× ({_pct(s['mean_bound_share'])})"
+            ),
         }
         shares = [s["mean_own_share"] for s in by_controller.values()]
         if any(share is not None and share < 1.0 for share in shares):

@@ -48,21 +48,25 @@ def stable_seed(*parts) -> int:
 
 @torch.no_grad()
 def run_episodes(
-    env, policy, *, zigzag_threshold: float, record: int = 0, zone_is_rl=None
+    env, policy, *, zigzag_threshold: float, record: int = 0, zone_is_rl=None, time_bound=None
 ) -> EpisodeBatch:
     """Run every episode of the batched ``env`` to its end (no auto-reset).
 
     ``zone_is_rl``: for the supervisor, which zones hand the step to DISCRETE RL.
+    ``time_bound``: the episodes' lower bounds on the time to join, if already known (they
+    depend on the episodes only, not on the controller); computed otherwise.
     The traces of the first ``record`` episodes hold row t = the state at step t and what
     the policy wrote there (safeguard flags, zone), plus ``zigzag``: a zigzag ends at row t.
     """
     td = env.reset()
-    tracker = EpisodeTracker(td, env.base_env.limits.dt, zigzag_threshold)
+    base = env.base_env
+    time_bound = base.join_time_bound() if time_bound is None else time_bound
+    tracker = EpisodeTracker(td, base.limits.dt, zigzag_threshold)
     attribution = Attribution(td.batch_size[0], zone_is_rl)
     record = min(record, td.batch_size[0])
     frames, zigzags = [], [torch.zeros(record, dtype=torch.bool)]
     keys = TRACE_KEYS + SAFEGUARD_FLAGS + ["zone"]
-    for _ in range(env.base_env.max_steps):
+    for _ in range(base.max_steps):
         td = policy(td)
         if record:
             frames.append({k: td[k][:record].clone() for k in keys if k in td})
@@ -80,6 +84,11 @@ def run_episodes(
         traces["zigzag"] = torch.stack(zigzags)
     lengths = tracker.steps[:record].clone()
     metrics = {**tracker.results(), **attribution.results(tracker.steps)}
+    metrics.update(
+        start_distance=tracker.d0.double(),
+        time_bound=time_bound.double(),
+        turns_seen=base.turns_seen(tracker.steps),
+    )
     return EpisodeBatch(metrics, traces, lengths)
 
 
@@ -98,6 +107,7 @@ def evaluate(
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
     zone_is_rl = torch.tensor([z.controller == "rl" for z in cfg.supervisor.zones])
     pairs = [(s, c) for s in cfg.scenarios for c in cfg.controllers]
+    bounds: dict[tuple[str, int], torch.Tensor] = {}  # one per batch of episodes
     bar = tqdm(pairs, desc="eval", unit="run", disable=not cfg.progress)
     for scenario_name, controller in bar:
         bar.set_postfix_str(f"{scenario_name} / {controller}")
@@ -105,9 +115,13 @@ def evaluate(
         for start in range(0, cfg.episodes, cfg.batch_size):
             n = min(cfg.batch_size, cfg.episodes - start)
             env = make_env(
-                cfg.env, scenario, num_envs=n, seed=stable_seed(cfg.seed, scenario_name, start)
+                cfg.env,
+                scenario,
+                num_envs=n,
+                seed=stable_seed(cfg.seed, scenario_name),
+                first_episode=start,
             )
-            seed = stable_seed(cfg.seed, scenario_name, controller, start)
+            seed = stable_seed(cfg.seed, scenario_name, controller)
             if controller in overrides:
                 policy = overrides[controller](scenario_name, seed)
             else:
@@ -119,7 +133,9 @@ def evaluate(
                 zigzag_threshold=cfg.zigzag_threshold,
                 record=record,
                 zone_is_rl=zone_is_rl if controller == "supervised" else None,
+                time_bound=bounds.get((scenario_name, start)),
             )
+            bounds[(scenario_name, start)] = batch.metrics["time_bound"]
             if start == 0:
                 recorded[(scenario_name, controller)] = batch
             for i in range(n):

@@ -1,12 +1,15 @@
 """The one checked loader and writer of policy, grid and checkpoint files.
 
 Every file is a plain dict of tensors, numbers and strings with a ``format`` tag, read with
-``torch.load(weights_only=True)`` (no pickled code runs) and written atomically.
+``torch.load(weights_only=True)`` (no pickled code runs) and written atomically. Each also
+carries the SHA-256 of its content: torch does not check its zip's CRCs, so flipped bytes
+in a tensor would otherwise load as silently wrong weights or actions.
 """
 
 from __future__ import annotations
 
 import hashlib
+import sys
 from pathlib import Path
 
 import torch
@@ -17,6 +20,7 @@ POLICY_FORMAT = "rlctl-policy-1"
 GRID_FORMAT = "rlctl-grid-1"
 CHECKPOINT_FORMAT = "rlctl-checkpoint-1"
 BUFFER_FORMAT = "rlctl-replay-buffer-1"
+DIGEST_KEY = "content_sha256"
 
 
 class ArtifactError(ValueError):
@@ -35,7 +39,42 @@ def read_payload(path: Path, expected_format: str) -> dict:
     if not isinstance(payload, dict) or payload.get("format") != expected_format:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
         raise ArtifactError(f"{path}: format {found!r}, expected {expected_format!r}")
+    stored = payload.pop(DIGEST_KEY, None)
+    if stored is None:  # written before files were stamped: still checked for values
+        print(
+            f"warning: {path}: no content hash (written by an older rlctl), integrity not "
+            "checked; re-save it to stamp it",
+            file=sys.stderr,
+        )
+    elif stored != content_digest(payload):
+        raise ArtifactError(f"{path}: content does not match its SHA-256 (corrupted or edited)")
     return payload
+
+
+def content_digest(value) -> str:
+    """SHA-256 over a payload's content: keys, types, tensor dtypes, shapes and bytes."""
+    h = hashlib.sha256()
+    _feed(h, value)
+    return h.hexdigest()
+
+
+def _feed(h, value) -> None:
+    if isinstance(value, torch.Tensor):
+        t = value.detach().cpu().contiguous()
+        h.update(f"T{t.dtype}{tuple(t.shape)}".encode())
+        if t.numel():  # the tensor's own buffer, not a copy (replay buffers are large)
+            h.update(t.reshape(-1).view(torch.uint8).numpy())
+    elif isinstance(value, dict):
+        h.update(f"D{len(value)}".encode())
+        for key in sorted(value, key=repr):
+            _feed(h, key)
+            _feed(h, value[key])
+    elif isinstance(value, list | tuple):
+        h.update(f"L{len(value)}".encode())
+        for item in value:
+            _feed(h, item)
+    else:
+        h.update(f"V{type(value).__name__}:{value!r}".encode())
 
 
 def _why(err: Exception) -> str:
@@ -62,8 +101,10 @@ def write_payload(path: Path, payload: dict) -> None:
     """``torch.save`` atomically; ``payload`` must carry its ``format`` tag."""
     if "format" not in payload:
         raise ValueError("every file rlctl writes carries its format tag")
+    content = {k: v for k, v in payload.items() if k != DIGEST_KEY}  # a re-save re-stamps
+    stamped = {**content, DIGEST_KEY: content_digest(content)}
     with atomic_path(Path(path)) as tmp:
-        torch.save(payload, tmp)
+        torch.save(stamped, tmp)
 
 
 def policy_path(path: Path) -> Path:

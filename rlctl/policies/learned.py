@@ -30,10 +30,14 @@ def _upgrade(tree: dict) -> dict:
     """Keys of files written before the schema cleanup, mapped to today's schema.
 
     ``env.num_envs`` (the evaluation batch) is gone from the physics; the direction
-    safeguard's ``safeguards.margin`` is ``control.cone_margin`` (they must agree); each
-    algorithm keeps only its own ``algo`` fields.
+    safeguard's ``safeguards.margin`` is ``control.cone_margin`` (they must agree); the
+    safeguards' fallback gain, before ``safeguards.gain`` existed, was ``control.gain``;
+    each algorithm keeps only its own ``algo`` fields.
     """
     tree.get("env", {}).pop("num_envs", None)
+    guards = tree.get("safeguards")
+    if isinstance(guards, dict) and "gain" not in guards and "gain" in tree.get("control", {}):
+        guards["gain"] = tree["control"]["gain"]
     margin = tree.get("safeguards", {}).pop("margin", None)
     cone = tree.get("control", {}).get("cone_margin", ControlSpec.cone_margin)
     if margin is not None and margin != cone:

@@ -3,7 +3,8 @@
 A name is a registry entry, optionally with ``+safeguards`` where the entry allows it:
 
 - ``proportional``, ``pursuit``, ``random``: the hand-written laws; ``+safeguards`` wraps
-  them in the safeguards of the run's ``control``/``safeguards``;
+  them in the safeguards of the run's ``control``/``safeguards``; ``proportional_paper`` is
+  PROPORTIONAL at the weak gain the project used before tuning (``PAPER_GAIN``);
 - ``rl`` (``policy=``) and ``grid`` (``grid=``): a trained network or its grid, each with
   its training variant's action path; ``+safeguards`` forces the safeguards on;
 - ``supervised`` (``grid=``, ``supervisor``): the allocation map over the grid;
@@ -16,15 +17,16 @@ policy per (scenario, batch seed).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from tensordict.nn import TensorDictModule
 
 from rlctl.controllers.baselines import (
-    CONTROLLER_KEYS,
+    PAPER_GAIN,
     Proportional,
     Pursuit,
     RandomController,
+    module_keys,
 )
 from rlctl.controllers.grid import GridLookup
 from rlctl.controllers.optimal import Optimal
@@ -86,9 +88,8 @@ class Entry:
 def _baseline(make_module):
     def factory(ctrl: Controllers, scenario, seed, safeguards):
         ctx = ctrl.ctx
-        policy = TensorDictModule(
-            make_module(ctx, seed), in_keys=CONTROLLER_KEYS, out_keys=["action"]
-        )
+        module = make_module(ctx, seed)
+        policy = TensorDictModule(module, in_keys=module_keys(module), out_keys=["action"])
         if safeguards:
             return with_safeguards(policy, ctx.limits, ctx.control, ctx.safeguards)
         return policy
@@ -123,11 +124,14 @@ def _supervised(ctrl: Controllers, scenario, seed, safeguards):
 def _optimal(ctrl: Controllers, scenario: ScenarioSpec, seed, safeguards):
     ctx = ctrl.ctx
     module = Optimal(ctx.limits, ctx.control, scenario.end_distance, spec=ctx.optimal, seed=seed)
-    return TensorDictModule(module, in_keys=CONTROLLER_KEYS, out_keys=["action"])
+    return TensorDictModule(module, in_keys=module_keys(module), out_keys=["action"])
 
 
 LAWS = {
     "proportional": lambda ctx, seed: Proportional(ctx.limits, ctx.control),
+    "proportional_paper": lambda ctx, seed: Proportional(
+        ctx.limits, replace(ctx.control, gain=PAPER_GAIN)
+    ),
     "pursuit": lambda ctx, seed: Pursuit(ctx.limits, ctx.control),
     "random": lambda ctx, seed: RandomController(seed),
 }

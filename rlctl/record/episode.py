@@ -11,6 +11,9 @@ Entity layout under the episode's ``base`` path::
                             carries a static SeriesLines (controller colour, name)
     series/speed            Scalars: drone airspeed (m/s)
     series/rel_heading_deg  Scalars: drone heading minus swarm heading (deg)
+    series/who_flew         Scalars, with safeguards only: whose heading was flown at each
+                            step (0 = the controller's own, 1 = PROPORTIONAL through the
+                            direction rule, 2 = through the convergence rule)
     events/safeguards  TextLog: a row each time a safeguard flag turns on
     events/zone        TextLog: the supervisor's zone, each time it switches
     events/violation   TextLog: a row at each step the direction constraint is broken
@@ -47,6 +50,7 @@ SERIES_VIEWS = {
     "distance": "distance to set point (m)",
     "speed": "speed (m/s)",
     "rel_heading_deg": "heading relative to swarm (deg)",
+    "who_flew": "who flew: 0 own, 1 direction, 2 convergence rule",
 }
 
 
@@ -123,6 +127,10 @@ def log_series(rec: rr.RecordingStream, base: str, ep: Episode, color, label: st
         "speed": ep.get("speed"),
         "rel_heading_deg": np.degrees(ep.get("rel_heading")),
     }
+    if "safeguard_direction" in ep.traces:  # the attribution of metrics.csv, step by step
+        direction = ep.get("safeguard_direction").astype(bool)
+        convergence = ep.get("safeguard_convergence").astype(bool)
+        series["who_flew"] = np.where(direction, 1.0, np.where(convergence, 2.0, 0.0))
     steps = np.arange(ep.length + 1)
     for name, values in series.items():
         rec.log(

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from rlctl.schema.checks import check_known_and_finite, require
-from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control
+from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control, validate_safeguards
 from rlctl.schema.env import EnvSpec, validate_env
 from rlctl.schema.grid import GridSpec
 
@@ -81,6 +81,7 @@ def validate_analyze(cfg: AnalyzeConfig) -> None:
     cfg.grid.validate()
     validate_env(cfg.env)
     validate_control(cfg.control)
+    validate_safeguards(cfg.safeguards)
     for key in ("symmetry_heading_deg", "symmetry_speed", "jump_heading_deg"):
         require(getattr(cfg.checks, key) > 0, f"checks.{key}", getattr(cfg.checks, key), "> 0")
     require(

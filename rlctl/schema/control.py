@@ -11,15 +11,17 @@ from rlctl.schema.checks import require
 class ControlSpec:
     """YAML group ``control``: parameters of the hand-written controllers."""
 
-    gain: float = 0.01
-    """PROPORTIONAL gain gamma (1/s): desired velocity = v_set + gamma * (set - drone)."""
+    gain: float = 0.3
+    """PROPORTIONAL gain gamma (1/s): desired velocity = v_set + gamma * (set - drone).
+    Tuned on the training scenario (experiments/results/baselines.md); the supervisor's
+    PROPORTIONAL zones fly it too, the safeguards their own ``safeguards.gain``."""
     cone_margin: float = 10.0
     """The compliant cone is |heading| <= 90 - cone_margin degrees from the swarm's:
     PROPORTIONAL never commands beyond it, and the direction safeguard acts beyond it."""
     pursuit_lookahead: float = 10.0
     """PURSUIT aims this many seconds ahead of the set position along its velocity (s)."""
     pursuit_gain: float = 0.02
-    """PURSUIT speed = v_swarm - pursuit_gain * along-track offset (1/s)."""
+    """PURSUIT speed = the set point's speed - pursuit_gain * along-track offset (1/s)."""
 
 
 @dataclass
@@ -35,6 +37,12 @@ class SafeguardSpec:
     """PROPORTIONAL flies the final approach inside this distance (m)."""
     progress_ratio: float = 0.5
     """Minimum closing speed of a command, as a fraction of PROPORTIONAL's."""
+    gain: float = 0.01
+    """Gain (1/s) of the PROPORTIONAL the rules hand over to. Not the baseline's tuned
+    ``control.gain``: at 0.3 PROPORTIONAL closes at full effort, so the convergence rule
+    would demand half of the maximum closing rate at every step; a heading-only policy
+    trained so flew its own heading on 52 % of catch-up steps and learned a 169-zigzag
+    jitter (68 m/s on spawn_ahead, vs ~100 at 0.01: experiments/results/baselines.md)."""
 
 
 @dataclass
@@ -57,6 +65,20 @@ def validate_control(control: ControlSpec) -> None:
         "in (0, 90) degrees",
     )
     require(control.gain > 0, "control.gain", control.gain, "> 0")
+
+
+def validate_safeguards(spec: SafeguardSpec) -> None:
+    """The domain of the joining guarantee: every step closes at least a positive fraction
+    of a positive-gain PROPORTIONAL's rate; bands and distances are not negative."""
+    require(spec.gain > 0, "safeguards.gain", spec.gain, "> 0")
+    require(
+        0 < spec.progress_ratio <= 1,
+        "safeguards.progress_ratio",
+        spec.progress_ratio,
+        "in (0, 1] (0 would let a command close at no rate at all)",
+    )
+    for key in ("speed_band", "handoff_distance"):
+        require(getattr(spec, key) >= 0, f"safeguards.{key}", getattr(spec, key), ">= 0 m")
 
 
 def validate_optimal(optimal: OptimalSpec) -> None:

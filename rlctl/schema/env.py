@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+import torch
+
 from rlctl.schema.checks import check_range, require
-from rlctl.sim.physics import FlightLimits
+from rlctl.sim.physics import FlightLimits, min_turn_radius
 from rlctl.sim.scenario import ScenarioSpec
 
 
@@ -71,32 +73,62 @@ def validate_scenario(key: str, sc: ScenarioSpec, env: EnvSpec) -> None:
         sc.max_distance,
         f"> the farthest spawn distance {farthest:.0f} m",
     )
+    _check_spawn_outside_end(key, sc)
     sw = sc.swarm
     check_range(f"{key}.swarm.turns", sw.turns, 0, 100)
     check_range(f"{key}.swarm.first_straight", sw.first_straight, 0.0)
     check_range(f"{key}.swarm.straight", sw.straight, 0.0)
     check_range(f"{key}.swarm.turn_angle", sw.turn_angle, 0.0, 360.0)
-    # The drone turns slowest at v_max (a_lat_max / v_max): to follow a swarm turn at any
-    # speed it may fly, V_s / R <= a_lat_max / v_max. (V_s^2 / a_lat_max, the swarm's own
-    # limit, is not enough: the probe broke the direction constraint just above it.)
-    r_min = env.swarm_speed * env.v_max / env.a_lat_max
-    why = f"swarm_speed * v_max / a_lat_max = {r_min:.0f} m (a drone at v_max must keep up)"
     check_range(f"{key}.swarm.turn_radius", sw.turn_radius, 0.0)
-    require(
-        sw.turn_radius[0] >= r_min,
-        f"{key}.swarm.turn_radius",
-        list(sw.turn_radius),
-        f"radii >= {why}",
-    )
+    # The whole domain of the guarantee: every set point flyable, every turn followable
+    # (rlctl.sim.physics.min_turn_radius); the slight curve of straights counts as a turn.
+    r_min, why = min_turn_radius(env.limits(), sc.offset_max)
     require(
         sw.curve_radius_min >= r_min,
         f"{key}.swarm.curve_radius_min",
         sw.curve_radius_min,
-        f">= {why}",
+        f">= {r_min:.0f} m, set by {why}",
+    )
+    if sw.turns[1] > 0:
+        require(
+            sw.turn_radius[0] >= r_min,
+            f"{key}.swarm.turn_radius",
+            list(sw.turn_radius),
+            f"radii >= {r_min:.0f} m, set by {why}",
+        )
+        require(
+            sw.turn_radius[1] < sw.curve_radius_min,
+            f"{key}.swarm.turn_radius",
+            list(sw.turn_radius),
+            f"radii < swarm.curve_radius_min = {sw.curve_radius_min:.0f} m (a turn is "
+            "tighter than the straights' slight curve)",
+        )
+
+
+SPAWN_OUTSIDE_MIN = 0.1
+"""Smallest share of a spawn box outside the end disc (spawns inside it are redrawn)."""
+
+
+def _check_spawn_outside_end(key: str, sc: ScenarioSpec) -> None:
+    """Enough of the spawn box lies beyond ``end_distance`` for the redraws to end fast."""
+    grid = (torch.arange(64) + 0.5) / 64
+    along = sc.along[0] + (sc.along[1] - sc.along[0]) * grid
+    lateral = sc.lateral[0] + (sc.lateral[1] - sc.lateral[0]) * grid
+    share = (torch.hypot(along[:, None], lateral[None, :]) > sc.end_distance).float().mean()
+    require(
+        share.item() >= SPAWN_OUTSIDE_MIN,
+        f"{key}.end_distance",
+        sc.end_distance,
+        f"small enough that >= {SPAWN_OUTSIDE_MIN:.0%} of the spawn box (along x lateral) "
+        f"lies beyond it (now {share.item():.0%})",
     )
 
 
-def validate_scenarios(library: dict[str, ScenarioSpec], env: EnvSpec) -> None:
-    """Every scenario of the library under ``env``."""
-    for name, sc in library.items():
-        validate_scenario(f"scenario.{name}", sc, env)
+def validate_scenarios(library: dict[str, ScenarioSpec], names, env: EnvSpec) -> None:
+    """The scenarios of the library a run flies (``names``) under ``env``.
+
+    Only those: a library entry the run never uses cannot refuse it (a tight ``turning``
+    scenario would otherwise block every run with a smaller ``env.a_lat_max``).
+    """
+    for name in dict.fromkeys(names):
+        validate_scenario(f"scenario.{name}", library[name], env)

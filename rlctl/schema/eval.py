@@ -11,6 +11,7 @@ from rlctl.schema.control import (
     SafeguardSpec,
     validate_control,
     validate_optimal,
+    validate_safeguards,
 )
 from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenarios
 from rlctl.schema.supervisor import SupervisorSpec, validate_zone_map
@@ -59,12 +60,13 @@ def validate_eval(cfg: EvalConfig) -> None:
     """Everything but the controller names, which the controller registry checks."""
     check_known_and_finite(cfg)
     validate_env(cfg.env)
-    validate_scenarios(cfg.scenario, cfg.env)
     known = sorted(cfg.scenario)
     require(len(cfg.scenarios) > 0, "scenarios", cfg.scenarios, f"a non-empty list of {known}")
     for name in cfg.scenarios:
         require(name in cfg.scenario, "scenarios", name, f"one of {known}")
+    validate_scenarios(cfg.scenario, cfg.scenarios, cfg.env)
     validate_control(cfg.control)
+    validate_safeguards(cfg.safeguards)
     validate_zone_map(cfg.supervisor)
     validate_optimal(cfg.optimal)
     require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from rlctl.schema.checks import check_known_and_finite, require
-from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control
+from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control, validate_safeguards
 from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenarios
 from rlctl.schema.eval import EvalConfig, RecordSpec
 from rlctl.sim.scenario import ScenarioSpec
@@ -190,8 +190,8 @@ def validate_train(cfg: TrainConfig) -> None:
     """The physics, the scenarios, the collector shapes and the algorithm's own fields."""
     check_known_and_finite(cfg)
     validate_env(cfg.env)
-    validate_scenarios(cfg.scenario, cfg.env)
     validate_control(cfg.control)
+    validate_safeguards(cfg.safeguards)
     names = sorted(cfg.scenario)
     require(
         cfg.train_scenario in cfg.scenario, "train_scenario", cfg.train_scenario, f"one of {names}"
@@ -199,6 +199,8 @@ def validate_train(cfg: TrainConfig) -> None:
     for key in ("eval.scenarios", "eval.final_scenarios"):
         for name in getattr(cfg.eval, key.split(".")[1]):
             require(name in cfg.scenario, key, name, f"one of {names}")
+    used = [cfg.train_scenario, *cfg.eval.scenarios, *cfg.eval.final_scenarios]
+    validate_scenarios(cfg.scenario, used, cfg.env)
     require(cfg.algo.name in ALGO_SPECS, "algo.name", cfg.algo.name, f"one of {list(ALGO_SPECS)}")
     require(
         not cfg.variant.heading_only or cfg.variant.safeguards,

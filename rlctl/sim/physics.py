@@ -147,6 +147,49 @@ def advance_swarm(
     return x + chord * torch.cos(mean), y + chord * torch.sin(mean), heading + rate * dt
 
 
+# --- The domain where the safeguard guarantee holds --------------------------------------
+
+
+def set_point_speeds(swarm_speed: float, radius: float, offset_max: float) -> tuple[float, float]:
+    """Slowest and fastest set point of a formation on a swarm turn of ``radius`` (m/s).
+
+    Offsets lie in [-B, B]^2 (swarm frame). In a turn the formation rotates rigidly at
+    V_s / R about the turn centre, so the set point at (a, b) rides a circle of radius
+    sqrt(a^2 + (R -+ b)^2): from V_s (R - B) / R on the inside to V_s sqrt(B^2 + (R + B)^2) / R
+    on the outside.
+    """
+    rate = swarm_speed / radius
+    return rate * max(radius - offset_max, 0.0), rate * math.hypot(offset_max, radius + offset_max)
+
+
+def min_turn_radius(limits: FlightLimits, offset_max: float) -> tuple[float, str]:
+    """Tightest swarm turn radius inside the guarantee's domain, and which bound sets it.
+
+    Three conditions, each necessary: (1) the drone turns slowest at v_max
+    (a_lat_max / v_max), and must still turn as fast as the swarm, V_s / R; (2) the outer
+    set point must move at most v_max; (3) the inner one at least v_min. (2) solves
+    (v_max^2 - V_s^2) R^2 - 2 V_s^2 B R - 2 V_s^2 B^2 >= 0; (3) is R >= V_s B / (V_s - v_min).
+    The set point's own lateral acceleration, (V_s / R) * its speed, then stays within
+    (a_lat_max / v_max) * v_max = a_lat_max.
+    """
+    vs, b = limits.swarm_speed, offset_max
+    turn = vs * limits.v_max / limits.a_lat_max
+    k = limits.v_max**2 - vs**2
+    if b == 0:  # every set point is the swarm centre: only the turn rate binds
+        outer = inner = 0.0
+    else:  # at V_s = v_max (or v_min) an offset set point cannot be flown in any turn: inf
+        root = math.sqrt(vs**4 * b**2 + 2 * k * vs**2 * b**2)
+        outer = (vs**2 * b + root) / k if k > 0 else math.inf
+        inner = vs * b / (vs - limits.v_min) if vs > limits.v_min else math.inf
+    bounds = {
+        "swarm_speed * v_max / a_lat_max (a drone at v_max must keep up)": turn,
+        f"the outer set point (offset_max={b:g} m) moving at most v_max": outer,
+        f"the inner set point (offset_max={b:g} m) moving at least v_min": inner,
+    }
+    why = max(bounds, key=bounds.get)
+    return bounds[why], why
+
+
 # --- Analytic bounds on the sustained closing speed (see shared notes) -------------------
 
 

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 import torch
 
 from rlctl.sim.physics import FlightLimits, rotate
-from rlctl.sim.swarm import SwarmSpec, _uniform
+from rlctl.sim.random import signs, uniform_range
+from rlctl.sim.swarm import SwarmSpec
 
 
 @dataclass
@@ -55,20 +56,22 @@ class InitialState:
 
 
 def sample_initial_state(
-    spec: ScenarioSpec, limits: FlightLimits, n: int, gen: torch.Generator
+    spec: ScenarioSpec, limits: FlightLimits, keys: torch.Tensor
 ) -> InitialState:
-    """Draw ``n`` initial states of ``spec`` from ``gen`` (world frame: m, rad, m/s).
+    """Initial states of the episodes with ``keys`` ``[N]`` (world frame: m, rad, m/s).
 
-    The swarm heading is uniform; the spawn offset is drawn in the swarm frame, side at random.
+    The swarm heading is uniform; the spawn offset is drawn in the swarm frame, side at
+    random, and redrawn while it lies within ``end_distance`` of the set position (an
+    episode that starts joined measures nothing; ``validate_scenario`` makes sure a spawn
+    box is mostly outside that disc, so the redraws end fast).
     """
-    swarm_heading = _uniform(-math.pi, math.pi, (n,), gen)
-    offset = _uniform(-spec.offset_max, spec.offset_max, (n, 2), gen)
-    along = _uniform(*spec.along, (n,), gen)
-    side = torch.randint(0, 2, (n,), generator=gen) * 2 - 1
-    lateral = side * _uniform(*spec.lateral, (n,), gen)
-    rel_heading = torch.deg2rad(_uniform(*spec.rel_heading, (n,), gen))
+    swarm_heading = uniform_range(keys, "swarm_heading", -math.pi, math.pi)
+    offset = uniform_range(keys, "offset", -spec.offset_max, spec.offset_max, 2)
+    along, lateral = _spawn_offset(spec, keys)
+    lateral = signs(keys, "side") * lateral
+    rel_heading = torch.deg2rad(uniform_range(keys, "rel_heading", *spec.rel_heading))
     lo, hi = spec.speed if spec.speed is not None else (limits.v_min, limits.v_max)
-    speed = _uniform(lo, hi, (n,), gen)
+    speed = uniform_range(keys, "speed", lo, hi)
     set_pos = rotate(offset, swarm_heading)
     drone_pos = set_pos + rotate(torch.stack((along, lateral), dim=-1), swarm_heading)
     return InitialState(
@@ -78,3 +81,22 @@ def sample_initial_state(
         offset=offset,
         swarm_heading=swarm_heading,
     )
+
+
+MAX_SPAWN_DRAWS = 1000
+
+
+def _spawn_offset(spec: ScenarioSpec, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(along, |lateral|) uniform in the spawn box outside the end disc (rejection)."""
+    along = torch.empty(keys.shape)
+    lateral = torch.empty(keys.shape)
+    todo = torch.ones(keys.shape, dtype=torch.bool)
+    for attempt in range(MAX_SPAWN_DRAWS):
+        k = keys[todo]
+        a = uniform_range(k, f"along/{attempt}", *spec.along)
+        b = uniform_range(k, f"lateral/{attempt}", *spec.lateral)
+        along[todo], lateral[todo] = a, b
+        todo[todo.clone()] = torch.hypot(a, b) <= spec.end_distance
+        if not todo.any():
+            return along, lateral
+    raise RuntimeError(f"scenario {spec.name}: no spawn outside end_distance")

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import torch
 
+from rlctl.sim.random import integers, signs, uniform_range
+
 
 @dataclass
 class SwarmSpec:
@@ -25,8 +27,10 @@ class SwarmSpec:
     """Duration of the straight flown before the first turn (s)."""
     straight: list[float] = field(default_factory=lambda: [60.0, 240.0])
     """Duration of the straights between turns (s)."""
-    turn_radius: list[float] = field(default_factory=lambda: [3000.0, 10000.0])
-    """Turn radius range (m); must exceed swarm_speed^2 / a_lat_max so members can follow."""
+    turn_radius: list[float] = field(default_factory=lambda: [5500.0, 15000.0])
+    """Turn radius range (m); at least ``rlctl.sim.physics.min_turn_radius`` (5295 m with
+    the default physics and 2 km offsets), so that every drone can follow and every set
+    point moves within [v_min, v_max]."""
     turn_angle: list[float] = field(default_factory=lambda: [30.0, 180.0])
     """Heading change of one turn (degrees)."""
     curve_radius_min: float = 100000.0
@@ -44,6 +48,12 @@ class SwarmPlan:
         """Turn rate (rad/s) in force at ``time`` ``[N]``."""
         return turn_rate(self.seg_end, self.seg_rate, time)
 
+    def turns_begun(self, time: torch.Tensor, straight_rate: float) -> torch.Tensor:
+        """How many turns (segments faster than ``straight_rate``, the slight curve of the
+        straights) have begun before ``time`` ``[N]``."""
+        start = torch.cat((torch.zeros_like(self.seg_end[:1]), self.seg_end[:-1]))
+        return ((start < time) & (self.seg_rate.abs() > straight_rate)).sum(0)
+
 
 def turn_rate(seg_end: torch.Tensor, seg_rate: torch.Tensor, time: torch.Tensor) -> torch.Tensor:
     """Rate of the segment [previous end, end) that holds ``time``: a masked sum, no gather.
@@ -55,24 +65,19 @@ def turn_rate(seg_end: torch.Tensor, seg_rate: torch.Tensor, time: torch.Tensor)
     return torch.where((time >= start) & (time < seg_end), seg_rate, 0.0).sum(0)
 
 
-def _uniform(lo: float, hi: float, shape, gen: torch.Generator) -> torch.Tensor:
-    return lo + (hi - lo) * torch.rand(shape, generator=gen)
-
-
-def sample_plan(spec: SwarmSpec, n: int, swarm_speed: float, gen: torch.Generator) -> SwarmPlan:
-    """Sample ``n`` trajectories: straight, turn, straight, turn, ..., final straight."""
+def sample_plan(spec: SwarmSpec, keys: torch.Tensor, swarm_speed: float) -> SwarmPlan:
+    """Trajectories of the episodes with ``keys`` ``[N]``: straight, turn, ..., final straight."""
     max_turns = spec.turns[1]
     k = 2 * max_turns + 1
-    n_turns = torch.randint(spec.turns[0], max_turns + 1, (n,), generator=gen)
+    n_turns = integers(keys, "turns", spec.turns[0], max_turns)
     curve = swarm_speed / spec.curve_radius_min
-    rate = _uniform(-curve, curve, (n, k), gen)
-    duration = _uniform(*spec.straight, (n, k), gen)
-    duration[:, 0] = _uniform(*spec.first_straight, (n,), gen)
+    rate = uniform_range(keys, "curve_rate", -curve, curve, k)
+    duration = uniform_range(keys, "straight", *spec.straight, k)
+    duration[:, 0] = uniform_range(keys, "first_straight", *spec.first_straight)
     if max_turns > 0:
-        radius = _uniform(*spec.turn_radius, (n, max_turns), gen)
-        angle = torch.deg2rad(_uniform(*spec.turn_angle, (n, max_turns), gen))
-        sign = torch.randint(0, 2, (n, max_turns), generator=gen) * 2 - 1
-        turn_rate = sign * swarm_speed / radius
+        radius = uniform_range(keys, "turn_radius", *spec.turn_radius, max_turns)
+        angle = torch.deg2rad(uniform_range(keys, "turn_angle", *spec.turn_angle, max_turns))
+        turn_rate = signs(keys, "turn_side", max_turns) * swarm_speed / radius
         is_turn = torch.arange(max_turns).unsqueeze(0) < n_turns.unsqueeze(1)
         rate[:, 1::2] = torch.where(is_turn, turn_rate, rate[:, 1::2])
         duration[:, 1::2] = torch.where(is_turn, angle / turn_rate.abs(), duration[:, 1::2])

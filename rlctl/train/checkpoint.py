@@ -15,10 +15,9 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-import torch
 from omegaconf import OmegaConf
 
-from rlctl.output.atomic import atomic_write_text
+from rlctl.output.atomic import atomic_path, atomic_write_text
 from rlctl.policies.files import (
     BUFFER_FORMAT,
     CHECKPOINT_FORMAT,
@@ -32,6 +31,7 @@ from rlctl.schema.train import TrainConfig
 
 KEEP = 2
 """Checkpoints kept on disk: the newest and the one before it."""
+BEST_POLICY = "best_policy.pt"
 
 
 def save_checkpoint(run_dir: Path, frames: int, state: dict, dump_buffer) -> Path:
@@ -39,8 +39,11 @@ def save_checkpoint(run_dir: Path, frames: int, state: dict, dump_buffer) -> Pat
     root = run_dir / "checkpoints"
     root.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=root, prefix=".tmp-"))
-    torch.save({"format": CHECKPOINT_FORMAT, **state}, tmp / "state.pt")
+    write_payload(tmp / "state.pt", {"format": CHECKPOINT_FORMAT, **state})
     dump_buffer(tmp / "replay_buffer")
+    best = run_dir / BEST_POLICY
+    if best.exists():  # the best policy as of these frames: a resume restores it with them
+        shutil.copy2(best, tmp / BEST_POLICY)
     final = root / f"{frames:012d}"
     if final.exists():
         shutil.rmtree(final)
@@ -107,6 +110,17 @@ def resume_from(run_dir: Path, config_yaml: str) -> tuple[Path, dict]:
             "same overrides (see its .hydra/overrides.yaml)"
         )
     return path, state
+
+
+def restore_best_policy(checkpoint: Path, run_dir: Path) -> None:
+    """Put back the best policy the checkpoint saw, or none if it saw none: a
+    ``best_policy.pt`` written after the checkpoint belongs to frames the resume re-runs."""
+    saved, live = checkpoint / BEST_POLICY, run_dir / BEST_POLICY
+    if saved.exists():
+        with atomic_path(live) as tmp:
+            shutil.copy2(saved, tmp)
+    else:
+        live.unlink(missing_ok=True)
 
 
 def load_checkpoint(path: Path) -> dict:

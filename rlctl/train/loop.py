@@ -73,6 +73,7 @@ class Trainer:
         if not cfg.resume:
             return False
         path, saved = ckpt.resume_from(Path(cfg.resume), self.config_yaml)
+        ckpt.restore_best_policy(path, self.run_dir)
         self.algo.load_state_dict(saved)
         self.algo.load_buffer(path / "replay_buffer")
         self.state = RunState(**{k: saved.get(k, v) for k, v in asdict(RunState()).items()})

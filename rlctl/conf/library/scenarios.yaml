@@ -8,3 +8,4 @@ defaults:
   - /scenario@scenario.spawn_ahead: spawn_ahead
   - /scenario@scenario.full_trajectory: full_trajectory
   - /scenario@scenario.out_of_domain: out_of_domain
+  - /scenario@scenario.turning: turning

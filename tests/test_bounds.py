@@ -1,0 +1,112 @@
+"""The lower bound on the time to join: exact where the physics has a closed form, and
+never beaten by any compliant controller (the laws, the reference, planted strong ones)."""
+
+import copy
+import math
+
+import pytest
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from rlctl.envs.build import make_env
+from rlctl.evaluate.runner import run_episodes
+from rlctl.policies.registry import ControllerContext, make_controller
+from rlctl.sim.physics import normalize_command
+
+from .conftest import eval_config
+
+CFG = eval_config()
+
+
+class Weave(nn.Module):
+    """A planted strong strategy: behind or abeam the set point, head for it as
+    PROPORTIONAL would but at full speed; ahead of it, weave at the cone edge at v_min,
+    switching side when the lateral offset exceeds ``amplitude``."""
+
+    def __init__(self, limits, edge_deg: float = 89.0, amplitude: float = 300.0):
+        super().__init__()
+        self.limits, self.edge, self.amplitude = limits, math.radians(edge_deg), amplitude
+        self.side = None
+
+    def forward(self, rel_pos, rel_heading, speed, set_velocity):
+        lim = self.limits
+        if self.side is None or self.side.shape != speed.shape:
+            self.side = torch.where(rel_pos[:, 1] > 0, -1.0, 1.0)
+        y = rel_pos[:, 1]
+        self.side = torch.where(y > self.amplitude, -1.0, self.side)
+        self.side = torch.where(y < -self.amplitude, 1.0, self.side)
+        ahead = rel_pos[:, 0] > 0
+        aim = torch.atan2(-rel_pos[:, 1], -rel_pos[:, 0]).clamp(-self.edge, self.edge)
+        heading = torch.where(ahead, self.side * self.edge, aim)
+        cmd = torch.where(
+            ahead, torch.full_like(speed, lim.v_min), torch.full_like(speed, lim.v_max)
+        )
+        return normalize_command(heading, cmd, lim)
+
+
+def _episodes(scenario: str, policy, n: int = 64, seed: int = 3):
+    env = make_env(CFG.env, CFG.scenario[scenario], num_envs=n, seed=seed)
+    return run_episodes(env, policy, zigzag_threshold=5.0).metrics
+
+
+def _controller(name: str, scenario: str):
+    ctx = ControllerContext(CFG.env.limits(), CFG.control, CFG.safeguards, optimal=CFG.optimal)
+    if name == "weave":
+        module = Weave(ctx.limits)
+        return TensorDictModule(
+            module, in_keys=["rel_pos", "rel_heading", "speed", "set_velocity"], out_keys=["action"]
+        )
+    return make_controller(name, ctx, 7, CFG.scenario[scenario])
+
+
+CASES = [
+    (scenario, controller)
+    for scenario in ("catch_up", "spawn_ahead", "full_trajectory", "turning", "train")
+    for controller in ("proportional", "proportional+safeguards", "random+safeguards", "weave")
+    if (scenario, controller) != ("train", "weave")  # it never matches the swarm's speed
+]
+
+
+@pytest.mark.parametrize(("scenario", "controller"), CASES)
+def test_no_compliant_episode_joins_before_the_bound(scenario, controller):
+    m = _episodes(scenario, _controller(controller, scenario))
+    ok = m["success"] & m["compliant"]
+    assert ok.float().mean() >= 0.5  # enough episodes to check (not a vacuous pass)
+    assert (m["time_to_join"][ok] >= m["time_bound"][ok]).all()
+    assert (m["time_bound"] >= CFG.env.dt).all()
+
+
+def test_a_compliant_pursuit_joins_no_sooner_than_the_bound():
+    """PURSUIT ignores the constraint; where it happens to keep it (catch-up), the bound holds,
+    and where it breaks it (spawn ahead) it beats the bound: the bound is for compliant flight."""
+    ahead = _episodes("catch_up", _controller("pursuit", "catch_up"))
+    assert ahead["compliant"].all() and ahead["success"].all()
+    assert (ahead["time_to_join"] >= ahead["time_bound"]).all()
+    behind = _episodes("spawn_ahead", _controller("pursuit", "spawn_ahead"))
+    assert not behind["compliant"].any()
+    assert (behind["time_to_join"] < behind["time_bound"]).any()
+
+
+def test_the_reference_never_beats_the_bound():
+    for scenario in ("spawn_ahead", "catch_up"):
+        m = _episodes(scenario, _controller("optimal", scenario), n=24)
+        ok = m["success"] & m["compliant"]
+        assert ok.any()
+        assert (m["time_to_join"][ok] >= m["time_bound"][ok]).all()
+
+
+@pytest.mark.parametrize("along, closing", [(-12000.0, "ahead"), (12000.0, "behind")])
+def test_straight_swarm_bound_is_the_closed_form(along, closing):
+    """Set point dead ahead: (d0 - r) / (v_max - V_s); dead behind: (d0 - r) / V_s."""
+    sc = copy.deepcopy(CFG.scenario["catch_up"])
+    sc.along, sc.lateral, sc.offset_max = [along, along], [0.0, 0.0], 0.0
+    sc.swarm.curve_radius_min = 1e12
+    env = make_env(CFG.env, sc, num_envs=4, seed=0)
+    env.reset()
+    bound = env.base_env.join_time_bound()
+    lim = CFG.env
+    rate = lim.v_max - lim.swarm_speed if closing == "ahead" else lim.swarm_speed
+    exact = (abs(along) - sc.end_distance) / rate
+    assert torch.all(bound >= exact - 1e-3)
+    assert torch.all(bound <= math.ceil(exact) + lim.dt)

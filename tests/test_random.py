@@ -1,0 +1,50 @@
+"""Counter-based randomness: uniform, independent across names, and an episode is the same
+whatever batch it runs in (the determinism promise: same config and seed, same numbers)."""
+
+import torch
+
+from rlctl.evaluate.runner import evaluate
+from rlctl.sim.random import EpisodeStream, episode_keys, integers, uniform
+
+from .conftest import eval_config
+
+
+def test_draws_are_uniform_and_independent():
+    keys = episode_keys(0, torch.arange(200_000))
+    a, b = uniform(keys, "a"), uniform(keys, "b")
+    assert a.min() >= 0.0 and a.max() < 1.0
+    assert abs(a.mean() - 0.5) < 0.005 and abs(a.var() - 1 / 12) < 0.002
+    assert abs(torch.corrcoef(torch.stack((a, b)))[0, 1]) < 0.01
+    hist = torch.histc(a, bins=20, min=0, max=1) / a.numel()
+    assert (hist - 0.05).abs().max() < 0.003
+    counts = torch.bincount(integers(keys, "k", 2, 5) - 2, minlength=4) / keys.numel()
+    assert (counts - 0.25).abs().max() < 0.005
+    assert not torch.equal(uniform(episode_keys(1, torch.arange(10)), "a"), a[:10])
+
+
+def test_stream_advances_only_the_reset_envs_and_restores():
+    stream = EpisodeStream(4, first_episode=10)
+    stream.manual_seed(3)
+    episodes, _ = stream.draw(None)
+    assert episodes.tolist() == [10, 11, 12, 13]
+    episodes, keys = stream.draw(torch.tensor([False, True, False, False]))
+    assert episodes[1] == 15 and stream.next.tolist() == [14, 19, 16, 17]
+    saved = stream.get_state()
+    other = EpisodeStream(4)
+    other.set_state(saved)
+    assert torch.equal(other.draw(None)[1], stream.draw(None)[1])
+
+
+def test_episodes_do_not_depend_on_the_batch_size():
+    controllers = "[proportional,random+safeguards,optimal]"
+    base = ["episodes=9", "scenarios=[train,turning]", f"controllers={controllers}"]
+    base += ["optimal.candidates=4", "optimal.horizon=4"]
+    small, _ = evaluate(eval_config(*base, "batch_size=4"))
+    whole, _ = evaluate(eval_config(*base, "batch_size=9"))
+    assert [r["episode"] for r in small] == [r["episode"] for r in whole]
+    assert _comparable(small) == _comparable(whole)
+
+
+def _comparable(rows):
+    """NaN as None, so that equal rows compare equal."""
+    return [{k: None if v != v else v for k, v in r.items()} for r in rows]
