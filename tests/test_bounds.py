@@ -110,3 +110,14 @@ def test_straight_swarm_bound_is_the_closed_form(along, closing):
     exact = (abs(along) - sc.end_distance) / rate
     assert torch.all(bound >= exact - 1e-3)
     assert torch.all(bound <= math.ceil(exact) + lim.dt)
+
+
+@pytest.mark.slow  # the sampling MPC over 3 x 24 episodes
+def test_the_reference_beats_a_planted_weave_on_average():
+    """The upper side of the bracket against a planted strong strategy (per episode the
+    weave still wins some full_trajectory episodes: the reference is not the limit)."""
+    for scenario in ("spawn_ahead", "catch_up", "full_trajectory"):
+        weave = _episodes(scenario, _controller("weave", scenario), n=24)
+        best = _episodes(scenario, _controller("optimal", scenario), n=24)
+        assert best["compliant"].all() and best["success"].all()
+        assert best["approach_speed"].mean() >= weave["approach_speed"].mean()
