@@ -9,6 +9,7 @@ shows what that rule contributes (and whether the guarantee survives without it)
 
 from __future__ import annotations
 
+import functools
 import sys
 from dataclasses import replace
 
@@ -45,7 +46,7 @@ def main(policy: str, episodes: int = 300) -> str:
     results = {}
     for name, off in VARIANTS.items():
         trained = replace(train_cfg, safeguards=replace(train_cfg.safeguards, **off))
-        factory = lambda scenario, seed, t=trained: rl_controller(actor, t, cfg.env.limits())  # noqa: E731
+        factory = functools.partial(_controller, actor, trained, cfg.env.limits())
         rows, _ = evaluate(cfg, overrides={"rl": factory})
         results[name] = summarize(rows)
     out = [
@@ -58,6 +59,11 @@ def main(policy: str, episodes: int = 300) -> str:
     for sc in SCENARIOS:
         out.append(f"| {sc} | " + " | ".join(_cell(results[v][sc]["rl"]) for v in VARIANTS) + " |")
     return "\n".join(out) + "\n"
+
+
+def _controller(actor, trained, limits, scenario, seed):
+    """The evaluator's ``(scenario, seed) -> policy`` for one action path of the network."""
+    return rl_controller(actor, trained, limits)
 
 
 def _library():

@@ -52,7 +52,7 @@ def uniform(keys: torch.Tensor, name: str, count: int | None = None) -> torch.Te
 def uniform_range(
     keys: torch.Tensor, name: str, lo: float, hi: float, count: int | None = None
 ) -> torch.Tensor:
-    """Uniform draws in [lo, hi)."""
+    """Uniform draws in [lo, hi] (float32 rounding can reach ``hi`` itself)."""
     return lo + (hi - lo) * uniform(keys, name, count)
 
 
