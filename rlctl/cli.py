@@ -24,6 +24,7 @@ from rlctl.apps import view
 from rlctl.apps.preflight import check_renamed, lock_dir, lock_run_dir, preflight
 from rlctl.apps.reproduce import run_reproduce
 from rlctl.apps.sweep import record_failure, record_success
+from rlctl.certify import job as certify_job
 from rlctl.compare import job as compare_job
 from rlctl.evaluate.job import run_eval
 from rlctl.policies.files import ArtifactError
@@ -140,6 +141,7 @@ COMMANDS = {
     "discretize": _typed_app("discretize", analysis_jobs.run_discretize),
     "export-c": _typed_app("export-c", analysis_jobs.run_export_c),
     "reproduce": _typed_app("reproduce", run_reproduce),
+    "certify": _typed_app("certify", certify_job.run_certify),
 }
 PLAIN_COMMANDS = {"compare": compare_job.main, "view": view.main}
 USAGE = (

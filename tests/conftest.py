@@ -60,3 +60,18 @@ def eval_config(*overrides):
 @pytest.fixture
 def cfg():
     return eval_config()
+
+
+def blueprint_queries(rrd) -> list[list[str]]:
+    """Every view's entity queries in the blueprint stored in a ``.rrd`` file."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    queries = []
+    for chunk in reader.store(store=reader.blueprints()[0]).stream().to_chunks():
+        if chunk.entity_path.endswith("/ViewContents"):
+            batch = chunk.to_record_batch()
+            for name in batch.schema.names:
+                if name.endswith(":query"):
+                    queries += batch.column(name).to_pylist()
+    return queries

@@ -16,7 +16,7 @@ from rlctl.compare.runs import CompareError
 from rlctl.compare.table import mean_ci
 from rlctl.evaluate.report import read_metrics_csv
 
-from .conftest import RLCTL, ROOT
+from .conftest import RLCTL, ROOT, blueprint_queries
 from .conftest import TINY_TRAIN as TINY
 
 pytestmark = pytest.mark.slow  # end-to-end through the CLI: minutes, not seconds
@@ -92,6 +92,10 @@ def test_compare_groups_by_variant_and_matches_the_runs(sweep):
     paths = {str(p) for p in RrdReader(out / "compare.rrd").store().schema().entity_paths()}
     assert {"/runs/0/learning/eval_approach_speed", "/runs/3/learning/eval_approach_speed"} <= paths
     assert any(p.startswith("/runs/2/trajectories/spawn_ahead/rl/ep0/") for p in paths)
+    listed = [q for view in blueprint_queries(out / "compare.rrd") for q in view]
+    listed = [q.removeprefix("+ ") for q in listed if q != "$origin/**"]
+    curves = {p for p in paths if "/learning/" in p}
+    assert listed and set(listed) == curves  # every curve listed, no panel empty on open
     assert (out / "compare.png").stat().st_size > 0
 
 

@@ -160,9 +160,8 @@ def _examples(mask, rel_pos, rel_heading, limit: int = 5) -> list[dict]:
     ]
 
 
-def domain_split(mask: torch.Tensor, spec: GridSpec, along, lateral) -> dict[str, int]:
-    """Flagged cells inside / outside the training domain (|x| in along, |y| <= lateral max)."""
+def domain_split(mask: torch.Tensor, spec: GridSpec, domain) -> dict[str, int]:
+    """Flagged cells inside / outside the training domain (``domain``'s spawn box)."""
     rel_pos, _ = spec.cells()
-    inside = (rel_pos[..., 0] >= along[0]) & (rel_pos[..., 0] <= along[1])
-    inside &= rel_pos[..., 1].abs() <= max(abs(lateral[0]), abs(lateral[1]))
+    inside = domain.spawn_region(rel_pos)
     return {"inside": int((mask & inside).sum()), "outside": int((mask & ~inside).sum())}

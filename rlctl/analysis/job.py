@@ -13,7 +13,16 @@ from rlctl.analysis.export_c import write_c_header
 from rlctl.analysis.recording import write_analysis_recording
 from rlctl.analysis.verify import verification_markdown, verify_grid
 from rlctl.output.atomic import atomic_write_text
-from rlctl.policies.files import GRID_FORMAT, file_format, write_payload
+from rlctl.policies.files import (
+    CERTIFICATE_FORMAT,
+    GRID_FORMAT,
+    ArtifactError,
+    file_format,
+    file_sha256,
+    policy_path,
+    read_payload,
+    write_payload,
+)
 from rlctl.policies.learned import load_grid, load_rl_controller
 from rlctl.policies.registry import ControllerContext, builtin_controllers, make_controller
 from rlctl.schema.analysis import (
@@ -25,6 +34,7 @@ from rlctl.schema.analysis import (
     validate_export_c,
 )
 from rlctl.schema.checks import require
+from rlctl.schema.grid import GridSpec
 
 
 def resolve_subject(cfg: AnalyzeConfig):
@@ -84,6 +94,32 @@ def consistency_markdown(label: str, report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def load_certificate(cfg: AnalyzeConfig) -> dict | None:
+    """The verdicts of ``cfg.certificate`` (``rlctl certify`` of the analysed policy, or of
+    the grid's source policy, on the same grid), or None."""
+    if cfg.certificate is None:
+        return None
+    require(cfg.policy is not None, "certificate", cfg.certificate, "with policy=PATH only")
+    payload = read_payload(Path(cfg.certificate), CERTIFICATE_FORMAT)
+    path = Path(cfg.policy)
+    if file_format(path) == GRID_FORMAT:
+        source = load_grid(path).source_sha256
+    else:
+        source = file_sha256(policy_path(path))
+    if payload["policy_sha256"] != source:
+        raise ArtifactError(
+            f"certificate={cfg.certificate} certifies another policy than {cfg.policy}: "
+            "allowed a certificate of the analysed policy"
+        )
+    grid = GridSpec(**payload["grid"])
+    if grid != cfg.grid:
+        raise ArtifactError(
+            f"certificate={cfg.certificate} was certified on {grid}, this analysis uses "
+            f"{cfg.grid}: allowed a certificate of the same grid"
+        )
+    return payload["status"]
+
+
 def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
     """``rlctl analyze``: the analysis, the checks, charts and ``analysis.rrd``."""
     validate_analyze(cfg)
@@ -96,9 +132,7 @@ def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
     if train_cfg is not None:
         domain = train_cfg.scenario[train_cfg.train_scenario]
         for name in CHECKS:
-            checks[name]["domain"] = domain_split(
-                analysis.flags[name], cfg.grid, domain.along, domain.lateral
-            )
+            checks[name]["domain"] = domain_split(analysis.flags[name], cfg.grid, domain)
     report = {
         "subject": label,
         "grid": {k: getattr(cfg.grid, k) for k in ("x_max", "y_max", "dx", "dy", "dtheta")},
@@ -114,7 +148,11 @@ def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
         k = cfg.grid.slice_index(theta)
         slice_figure(run_dir / f"slice_{theta:+.0f}deg.png", analysis, k, label)
     write_analysis_recording(
-        run_dir / "analysis.rrd", analysis, run_id=f"analyze/{run_dir.resolve()}", report_md=md
+        run_dir / "analysis.rrd",
+        analysis,
+        run_id=f"analyze/{run_dir.resolve()}",
+        report_md=md,
+        certificate=load_certificate(cfg),
     )
     print(md)
     print(f"run directory: {run_dir}")

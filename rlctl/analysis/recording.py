@@ -8,6 +8,8 @@ Layout (timeline ``heading_slice``; slice k has drone heading ``theta_k``):
 - ``/analysis/field/drone`` (grey) and ``/analysis/field/chosen`` ``Arrows2D`` in km, set
   position ``/analysis/field/set_position``; ``/analysis/field/flags/<check>`` boxes around
   the cells each consistency check flags;
+- ``/analysis/certificate/<property>`` - with ``certificate=``, the verdicts of
+  ``rlctl certify`` on the slice (proven green, refuted red, unknown grey, n/a white);
 - ``/analysis/slice`` - the slice's heading as text; ``/analysis/report`` - consistency.md.
 
 Tensor rows run from +y (top) to -y, columns from -x to +x, as on the PNG charts.
@@ -24,6 +26,7 @@ import rerun.blueprint as rrb
 
 from rlctl.analysis.consistency import CHECKS, GridAnalysis
 from rlctl.output.recording import NORTH_UP, open_recording
+from rlctl.schema.certify import verdict_rgb
 
 FLAG_COLORS = {
     "symmetry": (255, 140, 0),
@@ -39,21 +42,34 @@ def _image(values) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(values)[:, ::-1].T)
 
 
-def analysis_blueprint() -> rrb.Blueprint:
-    """Heading field on the left, the three maps in the middle, the report on the right."""
+def analysis_blueprint(certified: list[str] = ()) -> rrb.Blueprint:
+    """Heading field on the left, the maps in the middle (and the certificate's verdicts in
+    tabs, when given), the report on the right."""
+    maps = [
+        rrb.TensorView(name="chosen speed (m/s)", origin="/analysis/speed"),
+        rrb.TensorView(name="share of best closing", origin="/analysis/closing_share"),
+        rrb.TensorView(name="best closing speed (m/s)", origin="/analysis/best_closing"),
+    ]
+    if certified:
+        views = [
+            rrb.Spatial2DView(name=f"certified: {n}", origin=f"/analysis/certificate/{n}")
+            for n in certified
+        ]
+        maps.append(rrb.Tabs(*views))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial2DView(name="heading field (km, north up)", origin="/analysis/field"),
-            rrb.Vertical(
-                rrb.TensorView(name="chosen speed (m/s)", origin="/analysis/speed"),
-                rrb.TensorView(name="share of best closing", origin="/analysis/closing_share"),
-                rrb.TensorView(name="best closing speed (m/s)", origin="/analysis/best_closing"),
-            ),
+            rrb.Vertical(*maps),
             rrb.TextDocumentView(name="consistency", origin="/analysis/report"),
             column_shares=[3, 2, 2],
         ),
         collapse_panels=False,
     )
+
+
+def _verdict_image(status: np.ndarray) -> np.ndarray:
+    """One slice of verdicts ``[Nx, Ny]`` as RGB, oriented like the tensor maps."""
+    return verdict_rgb(_image(status))
 
 
 def _log_static(rec, a: GridAnalysis, report_md: str) -> None:
@@ -114,9 +130,13 @@ def _log_slice(rec, a: GridAnalysis, k: int, own: float, share: np.ndarray, geom
 
 
 def write_analysis_recording(
-    path: Path, analysis: GridAnalysis, *, run_id: str, report_md: str
+    path: Path, analysis: GridAnalysis, *, run_id: str, report_md: str, certificate=None
 ) -> None:
-    """Write ``analysis.rrd``: the static maps, then one time step per heading slice."""
+    """Write ``analysis.rrd``: the static maps, then one time step per heading slice.
+
+    ``certificate``: verdicts ``{property: int8 [Nx, Ny, Nt]}`` of ``rlctl certify``.
+    """
+    certificate = certificate or {}
     a = analysis
     x, y, theta = (t.numpy() for t in a.spec.axes())
     gx, gy = np.meshgrid(x / 1000, y / 1000, indexing="ij")
@@ -124,7 +144,10 @@ def write_analysis_recording(
     length = 0.45 * min(a.spec.dx, a.spec.dy) / 1000
     half = np.array([a.spec.dx, a.spec.dy], dtype=np.float32) / 2000
     share = (a.closing / a.best_closing[..., None].clamp_min(1e-6)).clamp(-1, 1).numpy()
-    with open_recording(path, run_id, analysis_blueprint()) as rec:
+    with open_recording(path, run_id, analysis_blueprint(list(certificate))) as rec:
         _log_static(rec, a, report_md)
         for k, own in enumerate(theta):
             _log_slice(rec, a, k, float(own), share, (origins, length, half))
+            for name, status in certificate.items():
+                image = _verdict_image(status[:, :, k].numpy())
+                rec.log(f"/analysis/certificate/{name}", rr.Image(image))

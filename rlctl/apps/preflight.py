@@ -18,11 +18,14 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.types import RunMode
 from omegaconf import OmegaConf, open_dict
 
-from rlctl.analysis.job import resolve_subject
+from rlctl.analysis.job import load_certificate, resolve_subject
+from rlctl.certify.job import load_subject
 from rlctl.evaluate.job import check_eval
+from rlctl.policies.files import policy_path
 from rlctl.policies.learned import load_actor, load_grid
 from rlctl.policies.registry import ControllerContext, Controllers
 from rlctl.schema.analysis import validate_analyze, validate_discretize, validate_export_c
+from rlctl.schema.certify import validate_certify
 from rlctl.schema.checks import ConfigError, require
 from rlctl.schema.train import validate_train
 from rlctl.train import checkpoint as ckpt
@@ -108,6 +111,7 @@ def _check_eval(cfg, run_dir) -> None:
 def _check_analyze(cfg, run_dir) -> None:
     validate_analyze(cfg)
     resolve_subject(cfg)
+    load_certificate(cfg)
 
 
 def _check_discretize(cfg, run_dir) -> None:
@@ -127,6 +131,11 @@ def _check_reproduce(cfg, run_dir) -> None:
         load_actor(getattr(cfg, key))
 
 
+def _check_certify(cfg, run_dir) -> None:
+    validate_certify(cfg)
+    load_subject(policy_path(Path(cfg.policy)))  # the network must be one we can bound
+
+
 CHECKS = {
     "eval": _check_eval,
     "train": _check_train,
@@ -134,6 +143,7 @@ CHECKS = {
     "discretize": _check_discretize,
     "export-c": _check_export_c,
     "reproduce": _check_reproduce,
+    "certify": _check_certify,
 }
 
 

@@ -42,26 +42,28 @@ def _trajectories(run: Run, scenarios: list[str]):
     return {scenario: batch for (scenario, _), batch in recorded.items()}, train_cfg
 
 
-def _blueprint() -> rrb.Blueprint:
+CURVES = {"eval_approach_speed": "eval approach speed (m/s)", "episode_reward": "episode reward"}
+
+
+def compare_blueprint(curves: dict[str, list[str]]) -> rrb.Blueprint:
+    """The learning curves (``curves[key]``: the entities logged, listed one by one, as
+    rerun 0.41 matches no mid-path wildcard), trajectories beside them, on ``frames``."""
+    views = [
+        rrb.TimeSeriesView(name=title, contents=[f"+ {e}" for e in curves[key]])
+        for key, title in CURVES.items()
+    ]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(
-                rrb.TimeSeriesView(
-                    name="eval approach speed (m/s)",
-                    contents="/runs/*/learning/eval_approach_speed",
-                ),
-                rrb.TimeSeriesView(
-                    name="episode reward", contents="/runs/*/learning/episode_reward"
-                ),
-            ),
+            rrb.Vertical(*views),
             rrb.Spatial2DView(name="example trajectories", origin="/runs"),
         ),
+        rrb.TimePanel(timeline="frames"),
         collapse_panels=False,
     )
 
 
 def _log_learning(rec, base: str, run: Run, label: str, color) -> None:
-    for key in ("eval_approach_speed", "episode_reward"):
+    for key in CURVES:
         rows = [r for r in run.train_rows if r.get(key)]
         if not rows:
             continue
@@ -83,10 +85,18 @@ def write_compare_recording(path: Path, groups: dict[str, list[Run]], run_id: st
     """Every run's learning curves and one evaluated episode per scenario, in one file."""
     runs = [(label, r) for label, rs in groups.items() for r in rs]
     scenarios = sorted({row["scenario"] for _, r in runs for row in r.metrics})
-    with open_recording(path, run_id, _blueprint()) as rec:
+    bases = [f"/runs/{_escape(run.id)}" for _, run in runs]
+    curves = {
+        key: [
+            f"{base}/learning/{key}"
+            for (_, run), base in zip(runs, bases, strict=True)
+            if any(r.get(key) for r in run.train_rows)
+        ]
+        for key in CURVES
+    }
+    with open_recording(path, run_id, compare_blueprint(curves)) as rec:
         rec.log("/runs", NORTH_UP, static=True)
-        for label, run in runs:
-            base = f"/runs/{_escape(run.id)}"
+        for (label, run), base in zip(runs, bases, strict=True):
             color = CONTROLLER_COLORS[list(groups).index(label) % len(CONTROLLER_COLORS)]
             rec.log(
                 f"{base}/config", rr.TextDocument(f"group: {label}\nrun: {run.path}"), static=True

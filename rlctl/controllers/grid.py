@@ -33,6 +33,20 @@ class GridLookup(nn.Module):
         return self.actions[i, j, k], outside
 
 
+class TrustMap(nn.Module):
+    """Cells where ``rlctl certify`` proved every property it was asked for (a bool grid)."""
+
+    def __init__(self, trusted: torch.Tensor, spec: GridSpec, properties: list[str]):
+        super().__init__()
+        self.spec, self.properties = spec, properties
+        self.register_buffer("trusted", trusted)
+
+    def forward(self, rel_pos, rel_heading):
+        """Whether each situation lies in a trusted cell (off the map: not trusted)."""
+        i, j, k, outside = self.spec.index(rel_pos, rel_heading)
+        return self.trusted[i, j, k] & ~outside
+
+
 class GridTable:
     """The same lookup in plain Python, for one decision at a time (no tensor overhead).
 

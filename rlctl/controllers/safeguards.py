@@ -39,6 +39,9 @@ from rlctl.sim.physics import (
     wrap_angle,
 )
 
+CONE_SLACK = 1e-3
+"""Radians a heading may exceed the compliant cone before the direction rule acts (rounding)."""
+
 SAFEGUARD_FLAGS = ["safeguard_direction", "safeguard_speed", "safeguard_convergence"]
 """Keys of the per-step flags: which rule changed the command."""
 
@@ -70,7 +73,7 @@ def apply_safeguards(
         speed_flag = (banded - speed).abs() > 1e-3
         speed = banded
     if spec.direction:
-        cone = compliant_cone(math.radians(control.cone_margin)) + 1e-3
+        cone = compliant_cone(math.radians(control.cone_margin)) + CONE_SLACK
         direction_flag = (rel_heading.abs() > cone) | (heading.abs() > cone)
     if spec.convergence:
         closing = closing_speed(rel_pos, relative_velocity(heading, speed, limits.swarm_speed))

@@ -83,14 +83,21 @@ class Allocate(nn.Module):
 
 
 class GridActions(nn.Module):
-    """The grid lookup with the controllers' signature; returns (action, off_grid)."""
+    """The grid lookup with the controllers' signature; returns (action, handed_off).
 
-    def __init__(self, lookup: nn.Module):
+    With a ``trust`` map (``supervisor.trust_map``), a step in a cell the certificate did not
+    prove is handed to PROPORTIONAL like a step off the grid.
+    """
+
+    def __init__(self, lookup: nn.Module, trust: nn.Module | None = None):
         super().__init__()
-        self.lookup = lookup
+        self.lookup, self.trust = lookup, trust
 
     def forward(self, rel_pos, rel_heading, speed, set_velocity):
-        return self.lookup(rel_pos, rel_heading)
+        action, off_grid = self.lookup(rel_pos, rel_heading)
+        if self.trust is not None:
+            off_grid = off_grid | ~self.trust(rel_pos, rel_heading)
+        return action, off_grid
 
 
 def zone_controllers(spec: SupervisorSpec) -> list[str]:

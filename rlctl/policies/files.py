@@ -20,6 +20,8 @@ POLICY_FORMAT = "rlctl-policy-1"
 GRID_FORMAT = "rlctl-grid-1"
 CHECKPOINT_FORMAT = "rlctl-checkpoint-1"
 BUFFER_FORMAT = "rlctl-replay-buffer-1"
+TRUST_MAP_FORMAT = "rlctl-trust-map-1"
+CERTIFICATE_FORMAT = "rlctl-certificate-1"
 DIGEST_KEY = "content_sha256"
 
 

@@ -10,15 +10,22 @@ same training config.
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 
 import torch
 from omegaconf import OmegaConf
 from tensordict.nn import TensorDictModule, TensorDictSequential
 
-from rlctl.controllers.grid import GRID_KEYS, GridLookup, GridTable
+from rlctl.controllers.grid import GRID_KEYS, GridLookup, GridTable, TrustMap
 from rlctl.controllers.learned import action_path, network_controller
-from rlctl.policies.files import GRID_FORMAT, ArtifactError, read_payload, read_policy
+from rlctl.policies.files import (
+    GRID_FORMAT,
+    TRUST_MAP_FORMAT,
+    ArtifactError,
+    read_payload,
+    read_policy,
+)
 from rlctl.policies.networks import make_actor
 from rlctl.schema.control import ControlSpec
 from rlctl.schema.grid import GridSpec
@@ -176,3 +183,40 @@ def load_grid(path: Path, expect_variant: str | None = None) -> DiscretePolicy:
             f"expected variant {expect_variant!r}"
         )
     return grid
+
+
+def load_trust_map(path: Path, grid: DiscretePolicy, limits, control, safeguards) -> TrustMap:
+    """A ``rlctl certify`` trust map, checked against the grid the supervisor flies.
+
+    The certificate is of a network with the physics it was trained on: it must be the
+    network the grid was discretized from, on the same cells, flown with the same physics.
+    """
+    path = Path(path)
+    payload = read_payload(path, TRUST_MAP_FORMAT)
+    spec = GridSpec(**payload["grid"])
+    spec.validate(prefix=f"trust map {path}: grid")
+    trusted = payload["trusted"]
+    if trusted.dtype != torch.bool or tuple(trusted.shape) != spec.shape:
+        raise ArtifactError(
+            f"supervisor.trust_map={path}: 'trusted' is {trusted.dtype} {tuple(trusted.shape)}, "
+            f"its grid spec needs bool {spec.shape}"
+        )
+    if spec != grid.spec:
+        raise ArtifactError(
+            f"supervisor.trust_map={path} has grid {spec}, the grid file {grid.spec}: allowed "
+            "a trust map certified on the grid's own cells (rlctl certify grid.*=...)"
+        )
+    for key, flown in (("env", limits), ("control", control), ("safeguards", safeguards)):
+        certified = payload["limits" if key == "env" else key]
+        if certified != asdict(flown):
+            raise ArtifactError(
+                f"supervisor.trust_map={path} was certified with {key} {certified}, this run "
+                f"flies {asdict(flown)}: allowed the {key} the certificate holds for"
+            )
+    if payload["policy_sha256"] != grid.source_sha256:
+        raise ArtifactError(
+            f"supervisor.trust_map={path} certifies policy {payload['policy_sha256'][:12]}..., "
+            f"but the grid was discretized from {grid.source_sha256[:12]}...: allowed a trust "
+            "map of the grid's own policy"
+        )
+    return TrustMap(trusted, spec, list(payload["properties"]))

@@ -33,7 +33,13 @@ from rlctl.controllers.optimal import Optimal
 from rlctl.controllers.safeguards import with_safeguards
 from rlctl.controllers.supervisor import GridActions, supervised_controller, zone_controllers
 from rlctl.policies.files import ArtifactError
-from rlctl.policies.learned import DiscretePolicy, load_actor, load_grid, rl_controller
+from rlctl.policies.learned import (
+    DiscretePolicy,
+    load_actor,
+    load_grid,
+    load_trust_map,
+    rl_controller,
+)
 from rlctl.schema.checks import ConfigError, require
 from rlctl.schema.control import ControlSpec, OptimalSpec, SafeguardSpec
 from rlctl.schema.eval import EvalConfig
@@ -113,7 +119,7 @@ def _supervised(ctrl: Controllers, scenario, seed, safeguards):
     """Each zone's controller resolved here: ``rl`` = the grid's lookup, the rest the laws."""
     ctx, grid = ctrl.ctx, ctrl.grid()
     modules = {
-        name: GridActions(GridLookup(grid.actions, grid.spec))
+        name: GridActions(GridLookup(grid.actions, grid.spec), ctrl.trust_map())
         if name == "rl"
         else LAWS[name](ctx, seed)
         for name in zone_controllers(ctx.supervisor)
@@ -208,6 +214,15 @@ class Controllers:
         if "grid" in needs:
             self._grid = load_grid(ctx.grid, expect_variant=variant)
             self._grid_cfg = self._grid.train_config()  # checked here, once, before any work
+        self._trust = None
+        if ctx.supervisor.trust_map is not None and "supervised" in names:
+            self._trust = load_trust_map(
+                ctx.supervisor.trust_map, self._grid, ctx.limits, ctx.control, ctx.safeguards
+            )
+
+    def trust_map(self):
+        """The supervisor's trust map (``supervisor.trust_map``), or None."""
+        return self._trust
 
     def actor(self):
         """(actor, TrainConfig) of ``policy=``, loaded on first use."""

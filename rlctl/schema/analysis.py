@@ -40,6 +40,9 @@ class AnalyzeConfig:
     checks: ChecksSpec = field(default_factory=ChecksSpec)
     slices: list[float] = field(default_factory=lambda: [0.0])
     """Drone headings (deg, relative to the swarm) drawn as PNG charts."""
+    certificate: str | None = None
+    """A ``certificate.pt`` from ``rlctl certify`` on the same grid: its verdicts become
+    layers of ``analysis.rrd`` beside the maps (proven green, refuted red, unknown grey)."""
     env: EnvSpec = field(default_factory=EnvSpec)
     control: ControlSpec = field(default_factory=ControlSpec)
     safeguards: SafeguardSpec = field(default_factory=SafeguardSpec)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from hydra.core.config_store import ConfigStore
 
-from rlctl.schema import analysis, control, env, reproduce, supervisor, train
+from rlctl.schema import analysis, certify, control, env, reproduce, supervisor, train
 from rlctl.schema import eval as evaluation
 from rlctl.schema.grid import GridSpec
 from rlctl.sim.scenario import ScenarioSpec
@@ -19,6 +19,7 @@ APPS = {
     "discretize_schema": analysis.DiscretizeConfig,
     "export_c_schema": analysis.ExportCConfig,
     "reproduce_schema": reproduce.ReproduceConfig,
+    "certify_schema": certify.CertifyConfig,
 }
 GROUPS = {
     "variant": train.VariantSpec,

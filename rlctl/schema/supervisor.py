@@ -44,6 +44,9 @@ class SupervisorSpec:
 
     name: str = "default"
     zones: list[ZoneSpec] = field(default_factory=default_zones)
+    trust_map: str | None = None
+    """A ``trust_map.pt`` from ``rlctl certify`` of the grid's policy: ``rl`` zones fly the
+    grid only in cells where the certificate proved every property; elsewhere PROPORTIONAL."""
 
 
 def zone_bounds(zone: ZoneSpec) -> tuple[float, float, float, float]:

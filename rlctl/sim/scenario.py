@@ -43,6 +43,12 @@ class ScenarioSpec:
     """Truncate the episode when the drone is farther than this from its set position (m)."""
     swarm: SwarmSpec = field(default_factory=SwarmSpec)
 
+    def spawn_region(self, rel_pos: torch.Tensor) -> torch.Tensor:
+        """Whether relative positions ``[..., 2]`` lie in the spawn box (either side)."""
+        lateral = max(abs(self.lateral[0]), abs(self.lateral[1]))
+        x = rel_pos[..., 0]
+        return (x >= self.along[0]) & (x <= self.along[1]) & (rel_pos[..., 1].abs() <= lateral)
+
 
 @dataclass
 class InitialState:
