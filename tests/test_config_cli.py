@@ -12,7 +12,7 @@ from rlctl.evaluate.job import run_eval, to_eval_config
 from rlctl.output.atomic import atomic_path
 from rlctl.schema.checks import ConfigError
 
-from .conftest import RLCTL, compose_raw, eval_config
+from .conftest import RLCTL, ROOT, compose_raw, eval_config
 
 TINY = ["episodes=6", "scenarios=[spawn_ahead,catch_up]", "record.episodes=1", "progress=false"]
 
@@ -191,3 +191,13 @@ def test_an_unused_scenario_does_not_block_a_run():
     assert cfg.scenarios == ["catch_up"]
     with pytest.raises(ConfigError, match="scenario.turning.swarm.turn_radius"):
         to_eval_config(compose_raw(["env.a_lat_max=20", "scenarios=[turning]"]))
+
+
+def test_main_job_defaults_fly_the_shipped_policy_beside_the_baselines():
+    """`rlctl eval` on the defaults evaluates the learned policy, not only the laws."""
+    from rlctl.policies.learned import load_actor
+
+    cfg = eval_config()
+    assert cfg.controllers[0] == "rl" and "proportional" in cfg.controllers
+    _, train_cfg = load_actor(ROOT / cfg.policy)
+    assert train_cfg.variant.name == "heading_safeguards"

@@ -25,7 +25,7 @@ CASES = [
     (["eval", "controllers=[magic]"], "controllers='magic' is invalid: allowed one of"),
     (["eval", "controllers=[]"], "controllers=[] is invalid: allowed a non-empty list"),
     (["eval", "controllers=[optimal+safeguards]"], "controllers='optimal+safeguards'"),
-    (["eval", "controllers=[rl]"], "policy=None is invalid: allowed a policy file"),
+    (["eval", "controllers=[rl]", "policy=null"], "policy=None is invalid: allowed a policy file"),
     (["eval", "controllers=[rl]", "policy=/no/such.pt"], "/no/such.pt: no such file"),
     (["eval", "controllers=[grid]", f"grid={POLICY}"], "format 'rlctl-policy-1', expected"),
     (["eval", "scenarios=[nowhere]"], "scenarios='nowhere' is invalid"),
