@@ -16,6 +16,7 @@ import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 
+from rlctl.controllers.baselines import straight_swarm_inputs
 from rlctl.policies.files import GRID_FORMAT, file_sha256, policy_path
 from rlctl.policies.learned import load_rl_controller
 from rlctl.schema.grid import GridSpec
@@ -24,22 +25,7 @@ from rlctl.schema.grid import GridSpec
 def grid_states(spec: GridSpec, swarm_speed: float) -> TensorDict:
     """Every cell as a batch of controller inputs (straight swarm, drone at swarm speed)."""
     rel_pos, rel_heading = spec.cells()
-    shape = rel_heading.shape
-    set_velocity = torch.zeros(*shape, 2)
-    set_velocity[..., 0] = swarm_speed
-    return TensorDict(
-        {
-            "rel_pos": rel_pos,
-            "rel_heading": rel_heading,
-            "speed": torch.full(shape, swarm_speed),
-            "set_velocity": set_velocity,
-            "swarm_rate": torch.zeros(shape),
-            # random controllers draw from (episode, step): one "episode" per cell
-            "episode": torch.arange(rel_heading.numel()).reshape(shape),
-            "step_count": torch.zeros(*shape, 1, dtype=torch.int64),
-        },
-        batch_size=shape,
-    )
+    return straight_swarm_inputs(rel_pos, rel_heading, swarm_speed)
 
 
 @torch.no_grad()

@@ -29,7 +29,7 @@ from rlctl.certify.network import squash
 from rlctl.certify.subject import Subject
 from rlctl.controllers.safeguards import CONE_SLACK
 from rlctl.schema.certify import Thresholds
-from rlctl.sim.physics import compliant_cone, wrap_angle
+from rlctl.sim.physics import closing_speed, compliant_cone, relative_velocity, wrap_angle
 
 NETWORK, SAFEGUARDED = "network", "safeguarded"
 DEG = 180.0 / math.pi
@@ -146,11 +146,8 @@ class Progress(Property):
         return self._margin(points, *commands(points, self.path))
 
     def _margin(self, points, heading, speed):
-        phi = torch.atan2(-points[..., 1], -points[..., 0])
-        closing = speed * torch.cos(phi - heading) - self.subject.limits.swarm_speed * torch.cos(
-            phi
-        )
-        return self.thresholds.min_closing - closing
+        rel_vel = relative_velocity(heading, speed, self.subject.limits.swarm_speed)
+        return self.thresholds.min_closing - closing_speed(points[..., :2], rel_vel)
 
 
 class Symmetry(Property):

@@ -15,11 +15,11 @@ import math
 from dataclasses import dataclass, field, replace
 
 import torch
-from tensordict import TensorDict
 
 from rlctl.certify.bounds import SLACK, chunked_bounds
 from rlctl.certify.boxes import MIRROR, observation_bounds, observe
 from rlctl.certify.network import Mlp, siamese, squash
+from rlctl.controllers.baselines import straight_swarm_inputs
 from rlctl.controllers.safeguards import apply_safeguards
 from rlctl.schema.control import ControlSpec, SafeguardSpec
 from rlctl.sim.physics import FlightLimits, denormalize_action
@@ -141,30 +141,13 @@ class Subject:
         return (h_lo, h_hi, *self.speed_law_bounds(lo, hi))
 
 
-def grid_state(points: torch.Tensor, swarm_speed: float) -> TensorDict:
-    """Controller inputs at points ``[N, 3]`` (straight swarm, drone at swarm speed)."""
-    n = points.shape[0]
-    set_velocity = torch.zeros(n, 2)
-    set_velocity[:, 0] = swarm_speed
-    return TensorDict(
-        {
-            "rel_pos": points[:, :2].float(),
-            "rel_heading": points[:, 2].float(),
-            "speed": torch.full((n,), swarm_speed),
-            "set_velocity": set_velocity,
-            "swarm_rate": torch.zeros(n),
-            "episode": torch.arange(n),
-            "step_count": torch.zeros(n, 1, dtype=torch.int64),
-        },
-        batch_size=[n],
-    )
-
-
 def replayed_commands(subject: Subject, controller, points: torch.Tensor, safeguarded: bool):
     """(heading, speed) the real controller (float32 TensorDict path) commands at points."""
     flat = points.reshape(-1, 3)
     with torch.no_grad():
-        action = controller(grid_state(flat, subject.limits.swarm_speed))["action"].double()
+        action = controller(
+            straight_swarm_inputs(flat[:, :2], flat[:, 2], subject.limits.swarm_speed)
+        )["action"].double()
     if safeguarded:
         heading, speed = denormalize_action(action, subject.limits)
     else:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import torch
+from tensordict import TensorDict
 from torch import nn
 
 from rlctl.schema.control import ControlSpec
@@ -21,6 +22,27 @@ CONTROLLER_KEYS = ["rel_pos", "rel_heading", "speed", "set_velocity"]
 EPISODE_KEYS = ["episode", "step_count"]
 """What a random controller also reads, so that its draws depend on (seed, episode, step)
 and not on the batch it runs in (a module's ``in_keys`` attribute lists all its keys)."""
+
+
+def straight_swarm_inputs(rel_pos: torch.Tensor, rel_heading: torch.Tensor, swarm_speed: float):
+    """Every controller input for situations (``rel_pos [..., 2]``, ``rel_heading [...]``) in
+    a straight swarm, the drone at swarm speed: how analysis and certification query a
+    controller. Each situation is its own "episode", so random controllers stay defined."""
+    shape = rel_heading.shape
+    set_velocity = torch.zeros(*shape, 2)
+    set_velocity[..., 0] = swarm_speed
+    return TensorDict(
+        {
+            "rel_pos": rel_pos.float(),
+            "rel_heading": rel_heading.float(),
+            "speed": torch.full(shape, swarm_speed),
+            "set_velocity": set_velocity,
+            "swarm_rate": torch.zeros(shape),
+            "episode": torch.arange(rel_heading.numel()).reshape(shape),
+            "step_count": torch.zeros(*shape, 1, dtype=torch.int64),
+        },
+        batch_size=shape,
+    )
 
 
 PAPER_GAIN = 0.01

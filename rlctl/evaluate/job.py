@@ -10,14 +10,10 @@ from rlctl.controllers.supervisor import zone_outlines
 from rlctl.evaluate.report import summarize, write_metrics_csv, write_summary
 from rlctl.evaluate.runner import PolicyFactory, evaluate
 from rlctl.policies.learned import load_actor
-from rlctl.policies.registry import SAFEGUARD_SUFFIX, check_controller_names
+from rlctl.policies.registry import check_controller_names, uses_policy
 from rlctl.record.eval_recording import write_eval_recording
 from rlctl.record.plots import allocation_map, approach_speed_boxplot
 from rlctl.schema.eval import EvalConfig, validate_eval
-
-
-def _parse_base(name: str) -> str:
-    return name.removesuffix(SAFEGUARD_SUFFIX)
 
 
 def check_eval(cfg: EvalConfig) -> EvalConfig:
@@ -62,7 +58,7 @@ def run_eval(
     if zones is not None:
         allocation_map(run_dir / "allocation_map.png", zones, eval_cfg.supervisor.name)
     print(table)
-    if any(_parse_base(n) == "rl" for n in eval_cfg.controllers):
+    if uses_policy(eval_cfg.controllers):
         _, train_cfg = load_actor(eval_cfg.policy)
         print(
             f"rl = {eval_cfg.policy}: {train_cfg.variant.name} {train_cfg.algo.name.upper()}, "

@@ -187,6 +187,11 @@ def check_controller_names(names: list[str], policy: str | None, grid: str | Non
     _check_needs(names, policy, grid)
 
 
+def uses_policy(names: list[str]) -> bool:
+    """Whether any of ``names`` flies the ``policy=`` file."""
+    return any(_parse(n)[0].needs == "policy" for n in names)
+
+
 def _check_needs(names: list[str], policy: str | None, grid: str | None) -> None:
     given = {"policy": policy, "grid": grid}
     for key, what in NEEDS.items():
