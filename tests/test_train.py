@@ -5,6 +5,7 @@ import subprocess
 import time
 
 import pytest
+import torch
 
 from rlctl.policies.files import read_policy
 from rlctl.policies.learned import load_rl_controller
@@ -80,24 +81,37 @@ def test_same_seed_same_train_csv(tmp_path):
     assert numbers(a) == numbers(b)
 
 
-def test_sigkill_then_resume_continues_the_curve(tmp_path):
-    run_dir = tmp_path / "run"
-    cmd = [RLCTL, "train", *TINY, "collector.total_frames=4096", f"hydra.run.dir={run_dir}"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    latest = run_dir / "checkpoints" / "latest"
-    deadline = time.time() + 240
-    while time.time() < deadline and not latest.exists():
-        time.sleep(0.2)
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert latest.exists()
-    resumed = _train(run_dir, "collector.total_frames=4096", f"resume={run_dir}")
-    assert resumed.returncode == 0
-    frames = [int(r.split(",")[0]) for r in (run_dir / "train.csv").read_text().splitlines()[1:]]
-    assert frames == list(range(256, 4097, 256))  # no gap, no duplicate
+def _numbers(run_dir):
+    """train.csv without its clock readings (wall_time, eval_time)."""
+    return [r.rsplit(",", 2)[0] for r in (run_dir / "train.csv").read_text().splitlines()]
+
+
+def test_three_sigkills_and_resumes_give_the_uninterrupted_run_bit_for_bit(tmp_path):
+    """Killed at three moments (right after a checkpoint lands, and later into the next
+    batches), resumed each time: the same train.csv and policy as a run never stopped."""
+    frames = ["collector.total_frames=3072", "eval.final_episodes=2"]
+    whole, run_dir = tmp_path / "whole", tmp_path / "run"
+    _train(whole, *frames)
+    for checkpoint, delay in ((512, 0.0), (1280, 0.15), (2048, 0.3)):
+        resume = [f"resume={run_dir}"] if (run_dir / "checkpoints").exists() else []
+        cmd = [RLCTL, "train", *TINY, *frames, *resume, f"hydra.run.dir={run_dir}"]
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        landed = run_dir / "checkpoints" / f"{checkpoint:012d}"
+        deadline = time.time() + 240
+        while time.time() < deadline and not landed.exists() and proc.poll() is None:
+            time.sleep(0.02)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        assert proc.wait() == -signal.SIGKILL, "the run ended before it was killed"
+    resumed = _train(run_dir, *frames, f"resume={run_dir}")
+    assert "not bit for bit" not in resumed.stderr
+    assert _numbers(run_dir) == _numbers(whole)
+    ours, theirs = (read_policy(d / "policy.pt")["actor"] for d in (run_dir, whole))
+    assert ours.keys() == theirs.keys()
+    assert all(torch.equal(ours[k], theirs[k]) for k in ours)
     logged = (run_dir / "logs" / "train" / "scalars" / "updates.csv").read_text().splitlines()
-    assert [int(line.split(",")[0]) for line in logged] == frames  # the logger's too
+    steps = [int(line.split(",")[0]) for line in logged]
+    assert steps == list(range(256, 3073, 256))  # the logger's too: no gap, no duplicate
 
 
 def test_resume_with_other_config_or_nothing_fails_clearly_and_changes_nothing(trained, tmp_path):

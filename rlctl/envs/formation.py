@@ -25,7 +25,7 @@ from rlctl.sim.physics import (
 )
 from rlctl.sim.random import EpisodeStream
 from rlctl.sim.scenario import ScenarioSpec, sample_initial_state
-from rlctl.sim.swarm import concat_plans, sample_plan, turn_rate
+from rlctl.sim.swarm import SwarmPlan, concat_plans, sample_plan, turn_rate
 
 _VECTORS = ("rel_pos", "set_velocity", "drone_pos", "swarm_pos", "set_pos")
 _SCALARS = (
@@ -148,6 +148,25 @@ class DroneFormationEnv(EnvBase):
         )
         # fresh kernel outputs of the right shapes: skip the per-entry validation
         return TensorDict._new_unsafe(out, batch_size=self.batch_size)
+
+    def runtime_state(self) -> dict:
+        """The episodes in flight as plain tensors: with the collector's carrier, what a
+        checkpoint needs so that a resumed run steps on exactly where it stopped."""
+        return {
+            "state": {k: v.clone() for k, v in self._state.items()},
+            "seg_end": self._plan.seg_end.clone(),
+            "seg_rate": self._plan.seg_rate.clone(),
+            "episode_stream": self.rng.get_state(),
+        }
+
+    def load_runtime_state(self, saved: dict) -> None:
+        """Put back what ``runtime_state`` returned (same batch size and scenario)."""
+        n = self.batch_size[0]
+        if set(saved["state"]) != set(self._state) or saved["seg_end"].shape[-1] != n:
+            raise ValueError("runtime state of another env batch")
+        self._state = {k: v.clone() for k, v in saved["state"].items()}
+        self._plan = SwarmPlan(saved["seg_end"].clone(), saved["seg_rate"].clone())
+        self.rng.set_state(saved["episode_stream"])
 
     def join_time_bound(self) -> torch.Tensor:
         """Per env, the certified lower bound on the time to join of the episodes just

@@ -1,9 +1,10 @@
 """Checkpoints and policy files: written atomically, read with ``weights_only=True``.
 
 A checkpoint is a directory ``checkpoints/<frames>/`` holding ``state.pt`` (networks,
-optimizers, alpha, counters, RNG states, the config) and ``replay_buffer/``; it is built
-under a temporary name and renamed into place, then ``checkpoints/latest`` (a text file)
-is replaced to point at it. A SIGKILL at any moment leaves the previous checkpoint whole.
+optimizers, alpha, counters, RNG state, episodes in flight, the config) and
+``replay_buffer/``; it is built under a temporary name and renamed into place, then
+``checkpoints/latest`` (a text file) is replaced to point at it. A SIGKILL at any moment
+leaves the previous checkpoint whole.
 """
 
 from __future__ import annotations

@@ -2,13 +2,15 @@
 
 Read top to bottom like CleanRL: build, (resume), then one iteration per collected batch:
 update (SAC: replay buffer at a fixed update-to-data ratio; PPO: GAE + epochs), log,
-evaluate, checkpoint. ``RunState`` plus the algorithm's ``state_dict`` is exactly what a
-checkpoint stores, so a resumed run continues bit for bit.
+evaluate, checkpoint. ``RunState``, the algorithm's ``state_dict``, the RNG state and the
+episodes in flight (``rlctl.train.in_flight``) are what a checkpoint stores, so a resumed
+run continues bit for bit.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -24,6 +26,7 @@ from rlctl.policies.networks import make_actor
 from rlctl.record.plots import learning_curve
 from rlctl.schema.train import TrainConfig, eval_config_for
 from rlctl.train import checkpoint as ckpt
+from rlctl.train import in_flight
 from rlctl.train.algorithm import make_algorithm
 from rlctl.train.builders import make_collector, make_train_env
 from rlctl.train.log import TrainCsv, fmt
@@ -77,9 +80,25 @@ class Trainer:
         self.algo.load_state_dict(saved)
         self.algo.load_buffer(path / "replay_buffer")
         self.state = RunState(**{k: saved.get(k, v) for k, v in asdict(RunState()).items()})
-        torch.set_rng_state(saved["torch_rng"])
-        self.env.base_env.rng.set_state(saved["env_rng"])
+        self._saved_rng = saved["torch_rng"]
+        self._in_flight = saved.get("in_flight")
         return True
+
+    def _start_collecting(self, collector) -> None:
+        """Seed a fresh run; a resumed one gets back its episodes in flight and RNG state
+        (after the collector is built: building it resets the env and may draw numbers)."""
+        cfg, s = self.cfg, self.state
+        if not self.resumed:
+            collector.set_seed(cfg.seed)
+            return
+        if self._in_flight is None or not in_flight.restore(collector, self._in_flight):
+            collector.set_seed(cfg.seed + s.frames)
+            print(
+                f"warning: resume at {s.frames} frames starts new episodes (the checkpoint "
+                "holds no episodes in flight): the run continues, not bit for bit",
+                file=sys.stderr,
+            )
+        torch.set_rng_state(self._saved_rng)
 
     def run(self) -> None:
         """Collect and update until ``collector.total_frames``, then save ``policy.pt``."""
@@ -88,7 +107,7 @@ class Trainer:
         if remaining > 0:
             random_frames = max(0, self.algo.init_random_frames - s.frames)
             collector = make_collector(cfg, self.env, self.actor, remaining, random_frames)
-            collector.set_seed(cfg.seed + s.frames)
+            self._start_collecting(collector)
             bar = tqdm(
                 total=cfg.collector.total_frames,
                 initial=s.frames,
@@ -137,7 +156,7 @@ class Trainer:
         bar.set_postfix_str(f"updates {s.updates} ({rate:.0f}/s) eval {self._last_eval}")
         if s.frames >= self._next_ckpt or last:
             self._next_ckpt += cfg.checkpoint_interval
-            self._checkpoint()
+            self._checkpoint(collector)
 
     def _periodic_eval(self) -> dict:
         """Evaluate the deterministic actor; keep it as ``best_policy.pt`` if it is the best."""
@@ -158,7 +177,7 @@ class Trainer:
             "eval_compliant": int(result[head]["compliant"]),
         }
 
-    def _checkpoint(self) -> None:
+    def _checkpoint(self, collector) -> None:
         s = self.state
         s.wall = time.perf_counter() - self._start
         state = {
@@ -166,7 +185,7 @@ class Trainer:
             **self.algo.state_dict(),
             **asdict(s),
             "torch_rng": torch.get_rng_state(),
-            "env_rng": self.env.base_env.rng.get_state(),
+            "in_flight": in_flight.capture(collector),
         }
         ckpt.save_checkpoint(self.run_dir, s.frames, state, self.algo.dump_buffer)
 
