@@ -13,7 +13,7 @@ from rlctl.controllers.safeguards import with_safeguards
 from rlctl.envs.build import make_env
 from rlctl.evaluate.runner import run_episodes
 from rlctl.policies.registry import ControllerContext, make_controller
-from rlctl.schema.env import EnvSpec, validate_env, validate_scenario
+from rlctl.schema.env import EnvSpec, turn_following_edge, validate_env, validate_scenario
 from rlctl.sim.physics import min_turn_radius
 
 from .conftest import POLICY, eval_config
@@ -46,8 +46,10 @@ physics = st.fixed_dictionaries(
         "swarm_speed": st.floats(100.0, 180.0),
         "v_min_frac": st.floats(0.4, 0.8),
         "v_max_frac": st.floats(1.2, 1.6),
-        "a_max": st.floats(5.0, 20.0),
+        "a_max_above_edge": st.floats(1.0, 4.0),
         "a_lat_max": st.floats(30.0, 60.0),
+        "dt": st.floats(0.5, 10.0),
+        "substeps_above_edge": st.integers(0, 2),
     }
 )
 policies = st.one_of(
@@ -58,7 +60,7 @@ policies = st.one_of(
 )
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     scenario=st.sampled_from(SCENARIOS),
     phys=physics,
@@ -67,18 +69,18 @@ policies = st.one_of(
     at_edge=st.booleans(),
 )
 def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, policy, seed, at_edge):
-    """``at_edge``: every swarm turn at the tightest radius the validator accepts."""
+    """Physics at the validator's edges: ``at_edge`` puts every swarm turn at the tightest
+    radius it accepts; a_max is 1-4x its least value and the sub-steps 0-2 above theirs."""
     vs = phys["swarm_speed"]
     env_spec = EnvSpec(
         swarm_speed=vs,
         v_min=vs * phys["v_min_frac"],
         v_max=vs * phys["v_max_frac"],
-        a_max=phys["a_max"],
         a_lat_max=phys["a_lat_max"],
+        dt=phys["dt"],
         max_steps=4000,
     )
     sc = copy.deepcopy(CFG.scenario[scenario])
-    validate_env(env_spec)
     # the swarm must stay inside the guarantee's domain: widen turns when needed
     r_min = min_turn_radius(env_spec.limits(), sc.offset_max)[0] * (1 + 1e-6)
     if at_edge:
@@ -88,7 +90,11 @@ def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, poli
         sc.swarm.turn_radius = [max(r, r_min) for r in sc.swarm.turn_radius]
     sc.swarm.curve_radius_min = max(sc.swarm.curve_radius_min, r_min)
     sc.max_steps = 4000
-    validate_scenario("scenario", sc, env_spec)
+    edge = turn_following_edge(sc, env_spec, CFG.control, CFG.safeguards)
+    env_spec.substeps = edge.substeps + phys["substeps_above_edge"]
+    env_spec.a_max = edge.a_max * phys["a_max_above_edge"]
+    validate_env(env_spec)
+    validate_scenario("scenario", sc, env_spec, CFG.control, CFG.safeguards)
     env = make_env(env_spec, sc, num_envs=32, seed=seed)
     lim = env.base_env.limits
     if policy in ("random", "shipped"):

@@ -8,7 +8,8 @@ from dataclasses import dataclass, fields
 import torch
 
 from rlctl.schema.checks import check_range, require
-from rlctl.sim.physics import FlightLimits, min_turn_radius
+from rlctl.schema.control import ControlSpec, SafeguardSpec
+from rlctl.sim.physics import FlightLimits, min_turn_radius, set_point_speeds
 from rlctl.sim.scenario import ScenarioSpec
 
 
@@ -53,8 +54,15 @@ def validate_env(env: EnvSpec) -> None:
         require(getattr(env, key) >= 1, f"env.{key}", getattr(env, key), ">= 1")
 
 
-def validate_scenario(key: str, sc: ScenarioSpec, env: EnvSpec) -> None:
-    """Spawn boxes, end conditions and swarm turns the drones can follow under ``env``."""
+def validate_scenario(
+    key: str,
+    sc: ScenarioSpec,
+    env: EnvSpec,
+    control: ControlSpec | None = None,
+    safeguards: SafeguardSpec | None = None,
+) -> None:
+    """Spawn boxes, end conditions and swarm turns the drones can follow under ``env``,
+    with the safeguards' guarantee (``control``/``safeguards``: defaults when None)."""
     check_range(f"{key}.along", sc.along)
     check_range(f"{key}.lateral", sc.lateral, 0.0)
     check_range(f"{key}.rel_heading", sc.rel_heading, -90.0, 90.0)
@@ -103,6 +111,68 @@ def validate_scenario(key: str, sc: ScenarioSpec, env: EnvSpec) -> None:
             f"radii < swarm.curve_radius_min = {sw.curve_radius_min:.0f} m (a turn is "
             "tighter than the straights' slight curve)",
         )
+    _check_turn_following(key, sc, env, control or ControlSpec(), safeguards or SafeguardSpec())
+
+
+def _check_turn_following(
+    key: str, sc: ScenarioSpec, env: EnvSpec, control: ControlSpec, safeguards: SafeguardSpec
+) -> None:
+    """The rest of the guarantee's domain, on the scenario's tightest swarm turn.
+
+    - **Sub-steps vs the cone margin.** A command inside the cone, |c| <= 90 - margin, and a
+      heading inside the constraint, |h| <= 90 deg, differ by at most 180 - margin; the
+      swarm's turn during a sub-step, (V_s / R) * dt / substeps, adds to it. Past 180 deg the
+      drone turns the short way round, which is the wrong way: it breaks the constraint
+      (seen with dt=10, substeps=1 on ``turning``). So that rotation must stay under the
+      margin.
+    - **a_max vs the set point's speeds.** The safeguards hand the approach to PROPORTIONAL
+      at ``safeguards.gain``, whose speed law asks for a deceleration of gain x |v - v_set|;
+      with a_max at least that for the largest speed gap (v_max against the slowest set
+      point, the fastest against v_min) the drone follows its own law onto the set point
+      instead of overshooting it (below, joins took up to 10x longer and ran out of time).
+    """
+    edge = turn_following_edge(sc, env, control, safeguards)
+    require(
+        env.substeps >= edge.substeps,
+        "env.substeps",
+        env.substeps,
+        f">= {edge.substeps}: the swarm must turn less than control.cone_margin="
+        f"{control.cone_margin:g} deg per sub-step on {key}'s tightest turn (radius "
+        f"{edge.radius:.0f} m, env.dt={env.dt:g} s)",
+    )
+    require(
+        env.a_max >= edge.a_max,
+        "env.a_max",
+        env.a_max,
+        f">= {edge.a_max:.3g} m/s^2 = safeguards.gain x the largest gap between the drone's "
+        f"speed and a set point's on {key} ({edge.speed_gap:.0f} m/s): the hand-off law "
+        "must be able to brake onto the set point",
+    )
+
+
+@dataclass(frozen=True)
+class TurnFollowingEdge:
+    """The least ``env.substeps`` and ``env.a_max`` inside the guarantee's domain."""
+
+    substeps: int
+    a_max: float
+    radius: float
+    """The scenario's tightest swarm turn (m)."""
+    speed_gap: float
+    """The largest |drone speed - set point speed| on it (m/s)."""
+
+
+def turn_following_edge(
+    sc: ScenarioSpec, env: EnvSpec, control: ControlSpec, safeguards: SafeguardSpec
+) -> TurnFollowingEdge:
+    """Where ``_check_turn_following``'s two bounds lie (the property test samples there)."""
+    sw = sc.swarm
+    radius = min(sw.curve_radius_min, sw.turn_radius[0] if sw.turns[1] > 0 else math.inf)
+    per_step = env.swarm_speed / radius * env.dt
+    substeps = math.floor(per_step / math.radians(control.cone_margin)) + 1
+    slowest, fastest = set_point_speeds(env.swarm_speed, radius, sc.offset_max)
+    gap = max(env.v_max - slowest, fastest - env.v_min)
+    return TurnFollowingEdge(substeps, safeguards.gain * gap, radius, gap)
 
 
 SPAWN_OUTSIDE_MIN = 0.1
@@ -124,11 +194,18 @@ def _check_spawn_outside_end(key: str, sc: ScenarioSpec) -> None:
     )
 
 
-def validate_scenarios(library: dict[str, ScenarioSpec], names, env: EnvSpec) -> None:
-    """The scenarios of the library a run flies (``names``) under ``env``.
+def validate_scenarios(
+    library: dict[str, ScenarioSpec],
+    names,
+    env: EnvSpec,
+    control: ControlSpec | None = None,
+    safeguards: SafeguardSpec | None = None,
+) -> None:
+    """The scenarios of the library a run flies (``names``) under ``env`` (and the
+    controllers' ``control``/``safeguards``, defaults when None).
 
     Only those: a library entry the run never uses cannot refuse it (a tight ``turning``
     scenario would otherwise block every run with a smaller ``env.a_lat_max``).
     """
     for name in dict.fromkeys(names):
-        validate_scenario(f"scenario.{name}", library[name], env)
+        validate_scenario(f"scenario.{name}", library[name], env, control, safeguards)

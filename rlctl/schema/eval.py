@@ -64,9 +64,9 @@ def validate_eval(cfg: EvalConfig) -> None:
     require(len(cfg.scenarios) > 0, "scenarios", cfg.scenarios, f"a non-empty list of {known}")
     for name in cfg.scenarios:
         require(name in cfg.scenario, "scenarios", name, f"one of {known}")
-    validate_scenarios(cfg.scenario, cfg.scenarios, cfg.env)
     validate_control(cfg.control)
     validate_safeguards(cfg.safeguards)
+    validate_scenarios(cfg.scenario, cfg.scenarios, cfg.env, cfg.control, cfg.safeguards)
     validate_zone_map(cfg.supervisor)
     validate_optimal(cfg.optimal)
     require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")

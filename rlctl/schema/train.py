@@ -200,7 +200,7 @@ def validate_train(cfg: TrainConfig) -> None:
         for name in getattr(cfg.eval, key.split(".")[1]):
             require(name in cfg.scenario, key, name, f"one of {names}")
     used = [cfg.train_scenario, *cfg.eval.scenarios, *cfg.eval.final_scenarios]
-    validate_scenarios(cfg.scenario, used, cfg.env)
+    validate_scenarios(cfg.scenario, used, cfg.env, cfg.control, cfg.safeguards)
     require(cfg.algo.name in ALGO_SPECS, "algo.name", cfg.algo.name, f"one of {list(ALGO_SPECS)}")
     require(
         not cfg.variant.heading_only or cfg.variant.safeguards,
