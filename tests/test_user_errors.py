@@ -164,6 +164,16 @@ def held_by_another_process(run_dir):
         holder.wait()
 
 
+def test_a_run_directory_that_cannot_be_written_is_one_line(tmp_path, capsys):
+    (tmp_path / "a_file").write_text("in the way")
+    run_dir = tmp_path / "a_file" / "run"
+    with pytest.raises(SystemExit) as exit_:
+        main(["eval", "episodes=1", f"hydra.run.dir={run_dir}"])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "\n" not in err
+    assert "allowed a directory rlctl can create and write into (Not a directory)" in err
+
+
 def test_a_run_directory_belongs_to_one_run(tmp_path, capsys):
     run_dir = tmp_path / "busy"
     with held_by_another_process(run_dir), pytest.raises(SystemExit) as exit_:

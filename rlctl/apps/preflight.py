@@ -179,8 +179,14 @@ def lock_dir(run_dir: Path) -> None:
     if key in _held:
         return
     path = Path(run_dir) / LOCK_NAME
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle = open(path, "a")  # noqa: SIM115 - held open on purpose: the lock lives with it
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle = open(path, "a")  # noqa: SIM115 - held open on purpose: the lock lives with it
+    except OSError as err:  # read-only, a file in the way, no such device: the user's to fix
+        raise ConfigError(
+            f"hydra.run.dir={str(run_dir)!r} is invalid: allowed a directory rlctl can create "
+            f"and write into ({err.strerror})"
+        ) from None
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
