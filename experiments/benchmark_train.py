@@ -75,7 +75,7 @@ def update_rates(cfg: TrainConfig) -> dict[str, float]:
     with torch.no_grad():
         actor(env.reset())
     algo = make_algorithm(cfg, env, actor)
-    collector = make_collector(cfg, env, actor, 8 * cfg.collector.frames_per_batch, 10**9)
+    collector = make_collector(cfg, env, actor, 8 * cfg.collector.frames_per_batch, 10**9, cfg.seed)
     start = time.perf_counter()
     frames = 0
     for data in collector:
@@ -113,7 +113,7 @@ def update_rates(cfg: TrainConfig) -> dict[str, float]:
 def collect_rate(cfg: TrainConfig, actor, batches: int = 8) -> float:
     """Frames/s of the collector alone, after its first batch (worker start-up)."""
     total = (batches + 1) * cfg.collector.frames_per_batch
-    collector = make_collector(cfg, None, actor, total, 0)
+    collector = make_collector(cfg, None, actor, total, 0, cfg.seed)
     it = iter(collector)
     next(it)
     start, frames = time.perf_counter(), 0

@@ -148,7 +148,8 @@ def probe_bit_identity(tmp: Path) -> str:
         cmd = [RLCTL, "train", *TINY, *frames, *resume, f"hydra.run.dir={run}"]
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         landed = run / "checkpoints" / f"{checkpoint:012d}"
-        while not landed.exists() and proc.poll() is None:
+        deadline = time.time() + 240
+        while not landed.exists() and proc.poll() is None and time.time() < deadline:
             time.sleep(0.02)
         time.sleep(delay)
         proc.send_signal(signal.SIGKILL)
@@ -233,7 +234,8 @@ def probe_concurrent(tmp: Path) -> str:
         f"hydra.run.dir={run}",
     ]
     first = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    while not (run / ".rlctl-lock").exists():
+    deadline = time.time() + 60
+    while not (run / ".rlctl-lock").exists() and time.time() < deadline:
         time.sleep(0.05)
     second = subprocess.run(cmd, capture_output=True, text=True)
     running = first.poll() is None
@@ -278,8 +280,8 @@ damaged grids and policies), `tests/test_user_errors.py` (86 bad-input cases ove
 command, each asserting exit 2, one line and nothing written; locks; a damaged `latest`),
 `tests/test_train.py` (three SIGKILLs, bit for bit), `tests/test_random.py` (batch size),
 `tests/test_compare_inputs.py`. The guarantee's domain is derived in `docs/methods.md`
-(turn rate, set-point speeds, sub-steps vs the cone margin, a_max vs the hand-off's
-braking) and sampled at its edges by `tests/test_safeguards_property.py` (40 examples of
+(turn rate, set-point speeds, sub-steps vs the cone margin; why a_max is not a term) and
+sampled at its edges by `tests/test_safeguards_property.py` (40 examples of
 32 episodes: random, adversarial constant and shipped policies); 2000 episodes per scenario
 in `guarantee.md`.
 """

@@ -46,7 +46,7 @@ physics = st.fixed_dictionaries(
         "swarm_speed": st.floats(100.0, 180.0),
         "v_min_frac": st.floats(0.4, 0.8),
         "v_max_frac": st.floats(1.2, 1.6),
-        "a_max_above_edge": st.floats(1.0, 4.0),
+        "a_max": st.floats(1.0, 20.0),
         "a_lat_max": st.floats(30.0, 60.0),
         "dt": st.floats(0.5, 10.0),
         "substeps_above_edge": st.integers(0, 2),
@@ -70,7 +70,7 @@ policies = st.one_of(
 )
 def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, policy, seed, at_edge):
     """Physics at the validator's edges: ``at_edge`` puts every swarm turn at the tightest
-    radius it accepts; a_max is 1-4x its least value and the sub-steps 0-2 above theirs."""
+    radius it accepts, the sub-steps are 0-2 above their least; dt 0.5-10 s, a_max 1-20."""
     vs = phys["swarm_speed"]
     env_spec = EnvSpec(
         swarm_speed=vs,
@@ -90,11 +90,11 @@ def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, poli
         sc.swarm.turn_radius = [max(r, r_min) for r in sc.swarm.turn_radius]
     sc.swarm.curve_radius_min = max(sc.swarm.curve_radius_min, r_min)
     sc.max_steps = 4000
-    edge = turn_following_edge(sc, env_spec, CFG.control, CFG.safeguards)
+    edge = turn_following_edge(sc, env_spec, CFG.control)
     env_spec.substeps = edge.substeps + phys["substeps_above_edge"]
-    env_spec.a_max = edge.a_max * phys["a_max_above_edge"]
+    env_spec.a_max = phys["a_max"]
     validate_env(env_spec)
-    validate_scenario("scenario", sc, env_spec, CFG.control, CFG.safeguards)
+    validate_scenario("scenario", sc, env_spec, CFG.control)
     env = make_env(env_spec, sc, num_envs=32, seed=seed)
     lim = env.base_env.limits
     if policy in ("random", "shipped"):

@@ -21,14 +21,15 @@ from omegaconf import OmegaConf, open_dict
 from rlctl.analysis.job import load_certificate, resolve_subject
 from rlctl.certify.job import load_subject
 from rlctl.evaluate.job import check_eval
+from rlctl.evaluate.runner import open_controllers
 from rlctl.policies.files import policy_path
 from rlctl.policies.learned import load_actor, load_grid
-from rlctl.policies.registry import ControllerContext, Controllers
 from rlctl.schema.analysis import validate_analyze, validate_discretize, validate_export_c
 from rlctl.schema.certify import validate_certify
 from rlctl.schema.checks import ConfigError, require
 from rlctl.schema.train import validate_train
 from rlctl.train import checkpoint as ckpt
+from rlctl.train.builders import connect_ray
 
 CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
 CONFIG_NAMES = {"export-c": "export_c"}
@@ -94,6 +95,8 @@ def _resume_overrides(overrides: list[str]) -> list[str]:
 
 def _check_train(cfg, run_dir: str | None) -> None:
     validate_train(cfg)
+    if cfg.collector.backend == "ray":  # before any file: an unreachable cluster writes none
+        connect_ray(cfg.collector.ray)
     if cfg.resume is not None:
         ckpt.resume_from(Path(cfg.resume), ckpt.run_config_yaml(cfg))
     elif run_dir is not None and (Path(run_dir) / "checkpoints" / "latest").exists():
@@ -105,7 +108,7 @@ def _check_train(cfg, run_dir: str | None) -> None:
 
 def _check_eval(cfg, run_dir) -> None:
     check_eval(cfg)
-    Controllers(ControllerContext.from_eval(cfg), cfg.controllers)  # opens the files it names
+    open_controllers(cfg, cfg.controllers)  # opens the files it names
 
 
 def _check_analyze(cfg, run_dir) -> None:
@@ -185,7 +188,7 @@ def lock_dir(run_dir: Path) -> None:
     except OSError as err:  # read-only, a file in the way, no such device: the user's to fix
         raise ConfigError(
             f"hydra.run.dir={str(run_dir)!r} is invalid: allowed a directory rlctl can create "
-            f"and write into ({err.strerror})"
+            f"and write into ({err.strerror or err})"
         ) from None
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -27,8 +27,8 @@ import torch
 from rlctl.certify.boxes import bearing_interval, cos_interval, distance_interval, mirror_points
 from rlctl.certify.network import squash
 from rlctl.certify.subject import Subject
-from rlctl.controllers.safeguards import CONE_SLACK
 from rlctl.schema.certify import Thresholds
+from rlctl.schema.control import CONE_SLACK
 from rlctl.sim.physics import closing_speed, compliant_cone, relative_velocity, wrap_angle
 
 NETWORK, SAFEGUARDED = "network", "safeguarded"

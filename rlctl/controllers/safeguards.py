@@ -28,7 +28,7 @@ from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 
 from rlctl.controllers.baselines import proportional_command
-from rlctl.schema.control import ControlSpec, SafeguardSpec
+from rlctl.schema.control import CONE_SLACK, ControlSpec, SafeguardSpec
 from rlctl.sim.physics import (
     FlightLimits,
     closing_speed,
@@ -38,9 +38,6 @@ from rlctl.sim.physics import (
     relative_velocity,
     wrap_angle,
 )
-
-CONE_SLACK = 1e-3
-"""Radians a heading may exceed the compliant cone before the direction rule acts (rounding)."""
 
 SAFEGUARD_FLAGS = ["safeguard_direction", "safeguard_speed", "safeguard_convergence"]
 """Keys of the per-step flags: which rule changed the command."""

@@ -13,6 +13,7 @@ from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
 from rlctl.evaluate.metrics import METRIC_COLUMNS, Attribution, EpisodeTracker
 from rlctl.policies.registry import ControllerContext, Controllers
+from rlctl.schema.env import validate_scenarios
 from rlctl.schema.eval import EvalConfig
 
 TRACE_KEYS = [
@@ -92,6 +93,15 @@ def run_episodes(
     return EpisodeBatch(metrics, traces, lengths)
 
 
+def open_controllers(cfg: EvalConfig, names: list[str]) -> Controllers:
+    """The registry's controllers, their files opened; the scenarios checked against the
+    cone margin each policy or grid file flies with."""
+    controllers = Controllers(ControllerContext.from_eval(cfg), names)
+    for control in controllers.file_controls():
+        validate_scenarios(cfg.scenario, cfg.scenarios, cfg.env, control)
+    return controllers
+
+
 def evaluate(
     cfg: EvalConfig, overrides: dict[str, PolicyFactory] | None = None
 ) -> tuple[list[dict], dict[tuple[str, str], EpisodeBatch]]:
@@ -102,7 +112,7 @@ def evaluate(
     """
     overrides = overrides or {}
     registry_names = [c for c in cfg.controllers if c not in overrides]
-    controllers = Controllers(ControllerContext.from_eval(cfg), registry_names)
+    controllers = open_controllers(cfg, registry_names)
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
     zone_is_rl = torch.tensor([z.controller == "rl" for z in cfg.supervisor.zones])

@@ -246,6 +246,16 @@ class Controllers:
         self.grid()
         return self._grid_cfg
 
+    def file_controls(self) -> list:
+        """The ``control`` the loaded policy and grid files fly with: their own, not the
+        run's, so the guarantee's domain is checked against their cone margins too."""
+        configs = []
+        if self._actor is not None:
+            configs.append(self._actor[1])
+        if self._grid is not None:
+            configs.append(self._grid_cfg)
+        return [c.control for c in configs]
+
     def make(self, name: str, scenario: ScenarioSpec, seed: int = 0):
         """The policy ``name`` for one batch of ``scenario`` episodes."""
         entry, safeguarded = _parse(name)

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from rlctl.schema.checks import require
+
+CONE_SLACK = 1e-3
+"""Radians a heading may exceed the compliant cone before the direction rule acts (rounding)."""
 
 
 @dataclass
@@ -58,11 +62,12 @@ class OptimalSpec:
 
 def validate_control(control: ControlSpec) -> None:
     """A cone margin in (0, 90) degrees and a positive gain."""
+    slack = math.degrees(CONE_SLACK)  # the direction rule's rounding allowance
     require(
-        0 < control.cone_margin < 90,
+        slack < control.cone_margin < 90,
         "control.cone_margin",
         control.cone_margin,
-        "in (0, 90) degrees",
+        f"in ({slack:.3g}, 90) degrees",
     )
     require(control.gain > 0, "control.gain", control.gain, "> 0")
 

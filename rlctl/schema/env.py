@@ -8,8 +8,8 @@ from dataclasses import dataclass, fields
 import torch
 
 from rlctl.schema.checks import check_range, require
-from rlctl.schema.control import ControlSpec, SafeguardSpec
-from rlctl.sim.physics import FlightLimits, min_turn_radius, set_point_speeds
+from rlctl.schema.control import CONE_SLACK, ControlSpec
+from rlctl.sim.physics import FlightLimits, min_turn_radius
 from rlctl.sim.scenario import ScenarioSpec
 
 
@@ -59,10 +59,9 @@ def validate_scenario(
     sc: ScenarioSpec,
     env: EnvSpec,
     control: ControlSpec | None = None,
-    safeguards: SafeguardSpec | None = None,
 ) -> None:
     """Spawn boxes, end conditions and swarm turns the drones can follow under ``env``,
-    with the safeguards' guarantee (``control``/``safeguards``: defaults when None)."""
+    inside the safeguards' guarantee with ``control``'s cone margin (default when None)."""
     check_range(f"{key}.along", sc.along)
     check_range(f"{key}.lateral", sc.lateral, 0.0)
     check_range(f"{key}.rel_heading", sc.rel_heading, -90.0, 90.0)
@@ -111,27 +110,22 @@ def validate_scenario(
             f"radii < swarm.curve_radius_min = {sw.curve_radius_min:.0f} m (a turn is "
             "tighter than the straights' slight curve)",
         )
-    _check_turn_following(key, sc, env, control or ControlSpec(), safeguards or SafeguardSpec())
+    _check_turn_following(key, sc, env, control or ControlSpec())
 
 
-def _check_turn_following(
-    key: str, sc: ScenarioSpec, env: EnvSpec, control: ControlSpec, safeguards: SafeguardSpec
-) -> None:
-    """The rest of the guarantee's domain, on the scenario's tightest swarm turn.
+def _check_turn_following(key: str, sc: ScenarioSpec, env: EnvSpec, control: ControlSpec) -> None:
+    """Sub-steps vs the cone margin, the last term of the guarantee's domain (derived in
+    ``docs/methods.md``).
 
-    - **Sub-steps vs the cone margin.** A command inside the cone, |c| <= 90 - margin, and a
-      heading inside the constraint, |h| <= 90 deg, differ by at most 180 - margin; the
-      swarm's turn during a sub-step, (V_s / R) * dt / substeps, adds to it. Past 180 deg the
-      drone turns the short way round, which is the wrong way: it breaks the constraint
-      (seen with dt=10, substeps=1 on ``turning``). So that rotation must stay under the
-      margin.
-    - **a_max vs the set point's speeds.** The safeguards hand the approach to PROPORTIONAL
-      at ``safeguards.gain``, whose speed law asks for a deceleration of gain x |v - v_set|;
-      with a_max at least that for the largest speed gap (v_max against the slowest set
-      point, the fastest against v_min) the drone follows its own law onto the set point
-      instead of overshooting it (below, joins took up to 10x longer and ran out of time).
+    A heading inside the constraint, |h| <= 90 deg, and a command the direction rule lets
+    through, |c| <= 90 - m + slack, differ by at most 180 - min(m, 2 (m - slack)); the
+    swarm's turn during one sub-step, (V_s / R) dt / substeps on the scenario's tightest
+    turn R, adds to it. Past 180 deg the drone turns the short way round, which is the wrong
+    way and breaks the constraint (seen with dt=10, substeps=1 on ``turning``). So that
+    rotation must stay under it. (a_max is not a term: the constraint and the safeguards'
+    progress hold at any a_max; only the time to join grows as it shrinks, see the docs.)
     """
-    edge = turn_following_edge(sc, env, control, safeguards)
+    edge = turn_following_edge(sc, env, control)
     require(
         env.substeps >= edge.substeps,
         "env.substeps",
@@ -140,39 +134,26 @@ def _check_turn_following(
         f"{control.cone_margin:g} deg per sub-step on {key}'s tightest turn (radius "
         f"{edge.radius:.0f} m, env.dt={env.dt:g} s)",
     )
-    require(
-        env.a_max >= edge.a_max,
-        "env.a_max",
-        env.a_max,
-        f">= {edge.a_max:.3g} m/s^2 = safeguards.gain x the largest gap between the drone's "
-        f"speed and a set point's on {key} ({edge.speed_gap:.0f} m/s): the hand-off law "
-        "must be able to brake onto the set point",
-    )
 
 
 @dataclass(frozen=True)
 class TurnFollowingEdge:
-    """The least ``env.substeps`` and ``env.a_max`` inside the guarantee's domain."""
+    """The least ``env.substeps`` inside the guarantee's domain, on the tightest turn."""
 
     substeps: int
-    a_max: float
     radius: float
     """The scenario's tightest swarm turn (m)."""
-    speed_gap: float
-    """The largest |drone speed - set point speed| on it (m/s)."""
 
 
-def turn_following_edge(
-    sc: ScenarioSpec, env: EnvSpec, control: ControlSpec, safeguards: SafeguardSpec
-) -> TurnFollowingEdge:
-    """Where ``_check_turn_following``'s two bounds lie (the property test samples there)."""
+def turn_following_edge(sc: ScenarioSpec, env: EnvSpec, control: ControlSpec) -> TurnFollowingEdge:
+    """Where ``_check_turn_following``'s bound lies (the property test samples there)."""
     sw = sc.swarm
     radius = min(sw.curve_radius_min, sw.turn_radius[0] if sw.turns[1] > 0 else math.inf)
+    margin = math.radians(control.cone_margin)
+    margin = min(margin, 2 * (margin - CONE_SLACK))  # both edges let through with the slack
     per_step = env.swarm_speed / radius * env.dt
-    substeps = math.floor(per_step / math.radians(control.cone_margin)) + 1
-    slowest, fastest = set_point_speeds(env.swarm_speed, radius, sc.offset_max)
-    gap = max(env.v_max - slowest, fastest - env.v_min)
-    return TurnFollowingEdge(substeps, safeguards.gain * gap, radius, gap)
+    substeps = math.floor(per_step / margin * (1 + 1e-6)) + 1  # float32 flies it: a hair over
+    return TurnFollowingEdge(substeps, radius)
 
 
 SPAWN_OUTSIDE_MIN = 0.1
@@ -199,13 +180,12 @@ def validate_scenarios(
     names,
     env: EnvSpec,
     control: ControlSpec | None = None,
-    safeguards: SafeguardSpec | None = None,
 ) -> None:
-    """The scenarios of the library a run flies (``names``) under ``env`` (and the
-    controllers' ``control``/``safeguards``, defaults when None).
+    """The scenarios of the library a run flies (``names``) under ``env`` and the
+    controllers' ``control`` (default when None).
 
     Only those: a library entry the run never uses cannot refuse it (a tight ``turning``
     scenario would otherwise block every run with a smaller ``env.a_lat_max``).
     """
     for name in dict.fromkeys(names):
-        validate_scenario(f"scenario.{name}", library[name], env, control, safeguards)
+        validate_scenario(f"scenario.{name}", library[name], env, control)

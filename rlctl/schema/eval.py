@@ -66,7 +66,7 @@ def validate_eval(cfg: EvalConfig) -> None:
         require(name in cfg.scenario, "scenarios", name, f"one of {known}")
     validate_control(cfg.control)
     validate_safeguards(cfg.safeguards)
-    validate_scenarios(cfg.scenario, cfg.scenarios, cfg.env, cfg.control, cfg.safeguards)
+    validate_scenarios(cfg.scenario, cfg.scenarios, cfg.env, cfg.control)
     validate_zone_map(cfg.supervisor)
     validate_optimal(cfg.optimal)
     require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass, field
 
 from rlctl.schema.checks import check_known_and_finite, require
@@ -100,6 +101,17 @@ class ModelSpec:
 
 
 @dataclass
+class RaySpec:
+    """``collector.ray``: where the Ray collectors run (``collector.backend=ray``)."""
+
+    address: str | None = None
+    """``ray.init`` address: ``HOST:PORT`` or ``auto`` for a running cluster; None joins the
+    one ``RAY_ADDRESS`` names, else starts a private one on this machine."""
+    cpus_per_worker: float = 1.0
+    """CPUs each collector actor reserves (its torch threads)."""
+
+
+@dataclass
 class CollectorSpec:
     """YAML group ``collector``: batched envs and the frame budget (env steps, all envs).
 
@@ -111,7 +123,11 @@ class CollectorSpec:
     total_frames: int = 200_000
     init_random_frames: int = 5000
     workers: int = 1
-    """Collector processes (torchrl ``MultiSyncCollector`` when > 1), num_envs split evenly."""
+    """Collectors, ``num_envs`` split evenly; worker k's envs and RNG are seeded ``seed + k``."""
+    backend: str = "local"
+    """``local``: in this process (1 worker) or one process per worker; ``ray``: one Ray
+    actor per worker on the cluster at ``ray.address`` (TorchRL's ``Collector`` backends)."""
+    ray: RaySpec = field(default_factory=RaySpec)
 
 
 @dataclass
@@ -200,7 +216,7 @@ def validate_train(cfg: TrainConfig) -> None:
         for name in getattr(cfg.eval, key.split(".")[1]):
             require(name in cfg.scenario, key, name, f"one of {names}")
     used = [cfg.train_scenario, *cfg.eval.scenarios, *cfg.eval.final_scenarios]
-    validate_scenarios(cfg.scenario, used, cfg.env, cfg.control, cfg.safeguards)
+    validate_scenarios(cfg.scenario, used, cfg.env, cfg.control)
     require(cfg.algo.name in ALGO_SPECS, "algo.name", cfg.algo.name, f"one of {list(ALGO_SPECS)}")
     require(
         not cfg.variant.heading_only or cfg.variant.safeguards,
@@ -240,6 +256,22 @@ def _validate_collector(c: CollectorSpec) -> None:
         require(getattr(c, key) >= 1, f"collector.{key}", getattr(c, key), ">= 1")
     require(c.workers >= 1, "collector.workers", c.workers, ">= 1")
     require(
+        c.backend in COLLECTOR_BACKENDS,
+        "collector.backend",
+        c.backend,
+        "one of " + ", ".join(COLLECTOR_BACKENDS),
+    )
+    require(
+        c.ray.cpus_per_worker > 0, "collector.ray.cpus_per_worker", c.ray.cpus_per_worker, "> 0"
+    )
+    if c.backend == "ray":
+        require(
+            importlib.util.find_spec("ray") is not None,
+            "collector.backend",
+            c.backend,
+            "'ray' once Ray is installed (pip install -e '.[ray]')",
+        )
+    require(
         c.num_envs % c.workers == 0,
         "collector.num_envs",
         c.num_envs,
@@ -255,6 +287,7 @@ def _validate_collector(c: CollectorSpec) -> None:
 
 ACTIVATIONS = ("relu", "tanh", "elu")
 LOGGER_BACKENDS = ("csv", "tensorboard", "wandb", "mlflow")
+COLLECTOR_BACKENDS = ("local", "ray")
 
 
 def eval_config_for(

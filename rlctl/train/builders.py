@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import socket
 from functools import partial
 
-from torchrl.collectors import Collector, MultiSyncCollector
+import torch
+from torchrl.collectors import Collector
 from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.modules import MLP, ValueOperator
 
 from rlctl.envs.build import make_env
 from rlctl.policies.networks import ACTIVATION
-from rlctl.schema.train import TrainConfig
+from rlctl.schema.checks import ConfigError
+from rlctl.schema.train import RaySpec, TrainConfig
 
 
 def make_train_env(cfg: TrainConfig, num_envs: int | None = None, seed: int | None = None):
@@ -46,26 +49,76 @@ def make_qvalue(cfg: TrainConfig, env: TransformedEnv) -> ValueOperator:
     return ValueOperator(net, in_keys=["observation", "action"])
 
 
-def make_collector(cfg: TrainConfig, env, actor, total_frames: int, init_random_frames: int):
-    """One in-process ``Collector`` over the batched env, or ``collector.workers`` processes.
+def make_collector(
+    cfg: TrainConfig, env, actor, total_frames: int, init_random_frames: int, worker_seed: int
+):
+    """TorchRL's ``Collector``: in process over ``env``, or ``collector.workers`` collectors.
 
-    With workers, each process steps its own batched env of ``num_envs / workers`` drones
-    (seeds ``seed + k``); batches come back stacked ``[workers, envs, time]``.
+    Workers (processes, or Ray actors with ``collector.backend=ray``) each step their own
+    batched env of ``num_envs / workers`` drones; worker k's env and torch RNG (its
+    exploration noise) are seeded ``worker_seed + k`` where it is built. Batches come back
+    stacked ``[workers, envs, time]``; ``frames_per_batch`` counts all workers' frames once.
     """
-    workers = cfg.collector.workers
-    if workers > 1:
-        per = cfg.collector.num_envs // workers
-        return MultiSyncCollector(
-            [partial(make_train_env, cfg, per, cfg.seed + k) for k in range(workers)],
-            actor,
-            frames_per_batch=cfg.collector.frames_per_batch,
-            total_frames=total_frames,
-            init_random_frames=init_random_frames,
-        )
-    return Collector(
-        env,
-        actor,
-        frames_per_batch=cfg.collector.frames_per_batch,
+    c = cfg.collector
+    common = dict(
+        frames_per_batch=c.frames_per_batch,
         total_frames=total_frames,
         init_random_frames=init_random_frames,
     )
+    if c.backend == "local" and c.workers == 1:
+        return Collector(env, actor, **common)
+    per = c.num_envs // c.workers
+    env_fns = [partial(_worker_env, cfg, per, worker_seed + k) for k in range(c.workers)]
+    options = {}
+    if c.backend == "ray":
+        connect_ray(c.ray)
+        options = {"remote_configs": {"num_cpus": c.ray.cpus_per_worker, "num_gpus": 0}}
+    backend = "ray" if c.backend == "ray" else "process"
+    return Collector(
+        env_fns,
+        actor,
+        backend=backend,
+        num_collectors=c.workers,
+        sync=True,
+        backend_options=options or None,
+        **common,
+    )
+
+
+def _worker_env(cfg: TrainConfig, num_envs: int, seed: int):
+    """A worker's env, built in the worker: seeds its torch RNG too, which no TorchRL
+    backend does for a Ray actor (every actor would draw the same exploration noise)."""
+    torch.manual_seed(seed)
+    return make_train_env(cfg, num_envs, seed)
+
+
+def connect_ray(spec: RaySpec) -> None:
+    """Join the Ray cluster ``spec.address`` names (once per process); a cluster that cannot
+    be reached or refuses us is the user's to fix: a ``ConfigError`` naming the address."""
+    import ray  # the optional extra: only a run with collector.backend=ray imports it
+
+    if ray.is_initialized():
+        return
+    _probe(spec.address)
+    try:
+        ray.init(address=spec.address, log_to_driver=False, configure_logging=False)
+    except Exception as err:  # ConnectionError, AuthenticationError, ...: all end the run
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ConfigError(
+            f"collector.ray.address={spec.address!r} is invalid: allowed a Ray cluster this "
+            f"process can join ({first})"
+        ) from None
+
+
+def _probe(address: str | None) -> None:
+    """A ``HOST:PORT`` nothing listens on fails now: ``ray.init`` would retry for minutes."""
+    host, _, port = (address or "").rpartition(":")
+    if not host or not port.isdigit():
+        return  # None, "auto", "local", ray://...: Ray resolves those itself
+    try:
+        socket.create_connection((host, int(port)), timeout=5).close()
+    except OSError as err:
+        raise ConfigError(
+            f"collector.ray.address={address!r} is invalid: allowed a running Ray cluster's "
+            f"HOST:PORT (nothing answers there: {err.strerror or err})"
+        ) from None

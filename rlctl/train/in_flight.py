@@ -17,19 +17,27 @@ from tensordict import TensorDict
 from torchrl.collectors import Collector
 
 
+def in_process(collector) -> bool:
+    """The collector steps the env in this process (not workers, not Ray actors)."""
+    return isinstance(collector, Collector)
+
+
 def capture(collector) -> dict | None:
     """{"env": ..., "carrier": ...} of an in-process collector, else None."""
-    if not isinstance(collector, Collector):
+    if not in_process(collector):
         return None
-    return {
+    saved = {
         "env": collector.env.base_env.runtime_state(),
         "carrier": collector._carrier.to_dict(),  # no public accessor in torchrl 0.14
     }
+    if collector.track_traj_ids:  # the next trajectory id, so ids are not handed out twice
+        saved["traj_pool"] = collector._traj_pool.state_dict()
+    return saved
 
 
 def restore(collector, saved: dict) -> bool:
     """Put ``saved`` back into a freshly built collector; False if it cannot hold it."""
-    if not isinstance(collector, Collector):
+    if not in_process(collector):
         return False
     carrier = collector._carrier
     restored = TensorDict(saved["carrier"], batch_size=carrier.batch_size)
@@ -37,4 +45,6 @@ def restore(collector, saved: dict) -> bool:
         return False  # a fresh carrier holds the reset keys; a saved one adds the policy's
     collector.env.base_env.load_runtime_state(saved["env"])
     carrier.update(restored)
+    if "traj_pool" in saved and collector.track_traj_ids:
+        collector._traj_pool.load_state_dict(saved["traj_pool"])
     return True

@@ -88,11 +88,14 @@ class Trainer:
         """Seed a fresh run; a resumed one gets back its episodes in flight and RNG state
         (after the collector is built: building it resets the env and may draw numbers)."""
         cfg, s = self.cfg, self.state
+        in_process = in_flight.in_process(collector)
         if not self.resumed:
-            collector.set_seed(cfg.seed)
+            if in_process:  # workers seed themselves where they are built
+                collector.set_seed(cfg.seed)
             return
         if self._in_flight is None or not in_flight.restore(collector, self._in_flight):
-            collector.set_seed(cfg.seed + s.frames)
+            if in_process:
+                collector.set_seed(cfg.seed + s.frames)
             print(
                 f"warning: resume at {s.frames} frames starts new episodes (the checkpoint "
                 "holds no episodes in flight): the run continues, not bit for bit",
@@ -106,7 +109,11 @@ class Trainer:
         remaining = cfg.collector.total_frames - s.frames
         if remaining > 0:
             random_frames = max(0, self.algo.init_random_frames - s.frames)
-            collector = make_collector(cfg, self.env, self.actor, remaining, random_frames)
+            # a resumed run's workers draw new episodes and noise: seeds moved on by its frames
+            worker_seed = cfg.seed + (s.frames if self.resumed else 0)
+            collector = make_collector(
+                cfg, self.env, self.actor, remaining, random_frames, worker_seed
+            )
             self._start_collecting(collector)
             bar = tqdm(
                 total=cfg.collector.total_frames,

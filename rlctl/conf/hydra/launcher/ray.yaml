@@ -5,6 +5,8 @@ _target_: hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher
 ray:
   init:
     address: null
+    # the plugin (1.2.2) defaults it to 75 MB, which Ray >= 2.x refuses when joining a cluster
+    object_store_memory: null
   remote:
     num_cpus: 8
     num_gpus: 0

@@ -1,0 +1,113 @@
+"""Scale-out for real: Ray collectors and Hydra's Ray launcher on a Ray cluster started here
+(`ray start --head`, 2 CPUs, on 127.0.0.1), and the Submitit launcher through its local
+executor, the code path a SLURM job takes."""
+
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from .conftest import RLCTL
+from .conftest import TINY_TRAIN as TINY
+
+pytestmark = pytest.mark.slow  # a Ray cluster and a dozen tiny trainings: about two minutes
+RAY = str(Path(sys.executable).with_name("ray"))
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """(address, env) of a fresh local Ray head; Ray >= 2.5x requires an auth token."""
+    root = tmp_path_factory.mktemp("ray")
+    (root / "token").write_text(secrets.token_hex(32))
+    env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(root / "token")}
+    port = _free_port()
+    head = [RAY, "start", "--head", f"--port={port}", "--num-cpus=2"]
+    head += ["--include-dashboard=false", "--disable-usage-stats"]
+    subprocess.run(head, env=env, check=True, capture_output=True, timeout=120)
+    try:
+        yield f"127.0.0.1:{port}", env
+    finally:
+        subprocess.run([RAY, "stop", "--force"], env=env, capture_output=True, timeout=120)
+
+
+def _rlctl(*args, env=None, check=True):
+    run = subprocess.run([RLCTL, *args], capture_output=True, text=True, env=env, timeout=600)
+    if check:
+        assert run.returncode == 0, run.stderr[-3000:]
+    return run
+
+
+def _numbers(run_dir: Path) -> list[str]:
+    """train.csv without its clock readings (wall_time, eval_time)."""
+    return [r.rsplit(",", 2)[0] for r in (run_dir / "train.csv").read_text().splitlines()]
+
+
+def test_ray_collectors_give_the_process_collectors_run(cluster, tmp_path):
+    """Same seeds seed + k, same exploration noise, frames counted once: bit for bit."""
+    address, env = cluster
+    two = ["collector.workers=2", *TINY]
+    _rlctl("train", *two, f"hydra.run.dir={tmp_path / 'procs'}")
+    ray = [*two, "collector.backend=ray", f"collector.ray.address={address}"]
+    _rlctl("train", *ray, f"hydra.run.dir={tmp_path / 'ray'}", env=env)
+    assert _numbers(tmp_path / "ray") == _numbers(tmp_path / "procs")
+    frames = [int(r.split(",")[0]) for r in _numbers(tmp_path / "ray")[1:]]
+    assert frames == [256, 512, 768, 1024]
+
+
+def test_a_ray_run_killed_resumes_and_finishes(cluster, tmp_path):
+    address, env = cluster
+    run_dir = tmp_path / "run"
+    args = [*TINY, "collector.total_frames=1536", "collector.workers=2"]
+    args += ["collector.backend=ray", f"collector.ray.address={address}"]
+    proc = subprocess.Popen(
+        [RLCTL, "train", *args, f"hydra.run.dir={run_dir}"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    landed = run_dir / "checkpoints" / f"{768:012d}"
+    deadline = time.time() + 300
+    while time.time() < deadline and not landed.exists() and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    assert proc.wait() == -signal.SIGKILL, "the run ended before it was killed"
+    resumed = _rlctl("train", *args, f"resume={run_dir}", env=env)
+    assert "not bit for bit" in resumed.stderr  # workers' episodes in flight are not saved
+    frames = [int(r.split(",")[0]) for r in _numbers(run_dir)[1:]]
+    assert frames == list(range(256, 1537, 256))  # no gap, no duplicate
+    assert (run_dir / "policy.pt").exists() and (run_dir / "eval" / "metrics.csv").exists()
+
+
+def test_sweeps_through_the_ray_and_submitit_launchers_run_the_same_jobs(cluster, tmp_path):
+    address, env = cluster
+    launchers = {
+        "ray": [
+            "hydra/launcher=ray",
+            f"hydra.launcher.ray.init.address={address}",
+            "hydra.launcher.ray.remote.num_cpus=1",
+        ],
+        "submitit": ["hydra/launcher=submitit_local"],
+    }
+    for name, launcher in launchers.items():
+        sweep = tmp_path / name
+        _rlctl("train", "-m", *launcher, *TINY, "seed=0,1", f"hydra.sweep.dir={sweep}", env=env)
+        table = (sweep / "sweep.md").read_text()
+        assert "0 of 2 jobs not ok" in table and table.count("| ok |") == 2, table
+    for job in ("0", "1"):
+        assert _numbers(tmp_path / "ray" / job) == _numbers(tmp_path / "submitit" / job)
+    assert _numbers(tmp_path / "ray" / "0") != _numbers(tmp_path / "ray" / "1")
+    _rlctl("compare", str(tmp_path / "ray"), "--no-recording")
+    table = (tmp_path / "ray" / "compare" / "compare.md").read_text()
+    assert "| all runs | rl | spawn_ahead | 2 |" in table  # the two seeds, as replicates
