@@ -9,11 +9,12 @@ from statistics import mean
 
 import numpy as np
 import pytest
+import scipy.stats
 from rerun.chunk import RrdReader
 
 from rlctl.compare.job import run_compare
 from rlctl.compare.runs import CompareError
-from rlctl.compare.table import mean_ci
+from rlctl.compare.stats import iqm_ci
 from rlctl.evaluate.report import read_metrics_csv
 
 from .conftest import RLCTL, ROOT, blueprint_queries
@@ -85,10 +86,11 @@ def test_compare_groups_by_variant_and_matches_the_runs(sweep):
             if v == variant
         ]
         row = rl[labels[variant]]
-        expected, ci = mean_ci(per_run)
         assert int(row["runs"]) == 2
-        assert math.isclose(float(row["mean_approach_speed"]), expected, rel_tol=1e-9)
-        assert math.isclose(float(row["ci95"]), ci, rel_tol=1e-9)
+        assert math.isclose(float(row["mean_approach_speed"]), mean(per_run), rel_tol=1e-9)
+        iqm, low, high = iqm_ci(per_run)
+        assert math.isclose(float(row["iqm_approach_speed"]), iqm, rel_tol=1e-9)
+        assert float(row["ci95_low"]) == low and float(row["ci95_high"]) == high
     paths = {str(p) for p in RrdReader(out / "compare.rrd").store().schema().entity_paths()}
     assert {"/runs/0/learning/eval_approach_speed", "/runs/3/learning/eval_approach_speed"} <= paths
     assert any(p.startswith("/runs/2/trajectories/spawn_ahead/rl/ep0/") for p in paths)
@@ -99,10 +101,13 @@ def test_compare_groups_by_variant_and_matches_the_runs(sweep):
     assert (out / "compare.png").stat().st_size > 0
 
 
-def test_ci_half_width_is_student_t():
-    m, half = mean_ci([1.0, 2.0, 3.0])
-    assert m == 2.0 and half == pytest.approx(4.303 * 1.0 / math.sqrt(3), rel=1e-6)
-    assert mean_ci([5.0]) == (5.0, None)
+def test_iqm_and_its_bootstrap_interval_across_runs():
+    runs = [50.0, 52.0, 53.0, 55.0, 56.0, 58.0, 61.0, 200.0]  # one lucky seed
+    iqm, low, high = iqm_ci(runs)
+    assert iqm == pytest.approx(scipy.stats.trim_mean(runs, 0.25))  # the middle half
+    assert iqm < mean(runs) and low < iqm < high < 200.0
+    assert iqm_ci(runs) == (iqm, low, high)  # the resampling is seeded
+    assert iqm_ci([5.0]) == (5.0, None, None)
 
 
 def test_a_failed_job_is_reported_and_the_others_keep_their_results(tmp_path):

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rlctl.compare.runs import Run
-from rlctl.compare.table import mean_ci
+from rlctl.compare.stats import iqm_ci
 from rlctl.output.figures import plt, save_figure
 
 
@@ -20,8 +20,9 @@ def _curve(run: Run) -> dict[int, float]:
 def comparison_figure(path: Path, groups: dict[str, list[Run]], controller: str = "rl") -> None:
     """Write ``compare.png``: learning curves per group, then a box plot per scenario.
 
-    Curves: periodic eval approach speed (m/s) over frames, mean and 95 % CI across the runs, at
-    the frames all of them logged. Box plots: every episode of ``controller``, all runs pooled.
+    Curves: periodic eval approach speed (m/s) over frames, IQM and its 95 % bootstrap
+    interval across the runs, at the frames all of them logged. Box plots: every episode of
+    ``controller``, all runs pooled.
     """
     scenarios = sorted({r["scenario"] for runs in groups.values() for x in runs for r in x.metrics})
     fig, axes = plt.subplots(
@@ -33,19 +34,14 @@ def comparison_figure(path: Path, groups: dict[str, list[Run]], controller: str 
         if not curves:
             continue
         frames = sorted(set.intersection(*(set(c) for c in curves)))
-        stats = [mean_ci([c[f] for c in curves]) for f in frames]
-        mid = [m for m, _ in stats]
-        half = [h or 0.0 for _, h in stats]
+        stats = [iqm_ci([c[f] for c in curves]) for f in frames]
+        mid = [m for m, _, _ in stats]
         ax.plot(frames, mid, marker="o", label=f"{label} ({len(curves)} runs)")
-        ax.fill_between(
-            frames,
-            [m - h for m, h in zip(mid, half, strict=True)],
-            [m + h for m, h in zip(mid, half, strict=True)],
-            alpha=0.2,
-        )
+        if all(low is not None for _, low, _ in stats):
+            ax.fill_between(frames, [s[1] for s in stats], [s[2] for s in stats], alpha=0.2)
     ax.set_xlabel("frames")
     ax.set_ylabel("periodic eval approach speed (m/s)")
-    ax.set_title("learning curves (mean, 95 % CI)")
+    ax.set_title("learning curves (IQM, 95 % bootstrap CI)")
     ax.grid(alpha=0.3)
     if ax.lines:
         ax.legend(fontsize=7)

@@ -1,34 +1,16 @@
 """The comparison table: per group, controller and scenario, statistics across runs.
 
-Each run contributes its mean approach speed (a seed is one sample); the 95 % confidence
-interval is Student's t over the runs of a group.
+Each run contributes its mean approach speed (a seed is one sample): the table gives their
+mean, their IQM and its 95 % bootstrap interval (``rlctl.compare.stats``).
 """
 
 from __future__ import annotations
 
-import math
-from statistics import mean, stdev
+from statistics import mean
 
 from rlctl.compare.runs import Run
+from rlctl.compare.stats import iqm_ci
 from rlctl.evaluate.report import truthy
-
-T_975 = {
-    1: 12.706,
-    2: 4.303,
-    3: 3.182,
-    4: 2.776,
-    5: 2.571,
-    6: 2.447,
-    7: 2.365,
-    8: 2.306,
-    9: 2.262,
-    10: 2.228,
-    12: 2.179,
-    15: 2.131,
-    20: 2.086,
-    30: 2.042,
-}
-"""Two-sided 95 % quantiles of Student's t by degrees of freedom (1.96 beyond 30)."""
 
 COLUMNS = [
     "group",
@@ -36,7 +18,9 @@ COLUMNS = [
     "scenario",
     "runs",
     "mean_approach_speed",
-    "ci95",
+    "iqm_approach_speed",
+    "ci95_low",
+    "ci95_high",
     "compliant_runs",
     "violating_episodes",
     "joined_fraction",
@@ -44,23 +28,6 @@ COLUMNS = [
     "mean_wall_time",
     "run_ids",
 ]
-
-
-def t_quantile(df: int) -> float:
-    """Two-sided 95 % quantile of Student's t with ``df`` >= 1 degrees of freedom.
-
-    Between tabulated values it takes the next larger df (a slightly narrower interval).
-    """
-    if df > 30:
-        return 1.96
-    return T_975[min(k for k in T_975 if k >= df)]
-
-
-def mean_ci(values: list[float]) -> tuple[float, float | None]:
-    """Mean and half-width of its 95 % interval (None from a single run)."""
-    if len(values) < 2:
-        return values[0], None
-    return mean(values), t_quantile(len(values) - 1) * stdev(values) / math.sqrt(len(values))
 
 
 def run_means(run: Run) -> dict[tuple[str, str], dict]:
@@ -84,8 +51,9 @@ def run_means(run: Run) -> dict[tuple[str, str], dict]:
 def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
     """One row per (group, controller, scenario), keyed by ``COLUMNS``; a run is one sample.
 
-    ``ci95`` is None for a single run; ``worst_time_to_join`` (s) is None unless every episode
-    of every run joined; ``mean_wall_time`` (s) averages the group's training runs.
+    ``ci95_low``/``ci95_high`` (the IQM's interval) are None for a single run;
+    ``worst_time_to_join`` (s) is None unless every episode of every run joined;
+    ``mean_wall_time`` (s) averages the group's training runs.
     """
     rows = []
     for label, runs in groups.items():
@@ -93,7 +61,8 @@ def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
         keys = sorted(set().union(*per_run), key=lambda k: (k[1], k[0]))
         for controller, scenario in keys:
             stats = [m[(controller, scenario)] for m in per_run if (controller, scenario) in m]
-            speed, ci = mean_ci([s["speed"] for s in stats])
+            speeds = [s["speed"] for s in stats]
+            iqm, low, high = iqm_ci(speeds)
             worst = [s["worst"] for s in stats]
             walls = [r.wall_time for r in runs if r.wall_time is not None]
             rows.append(
@@ -102,8 +71,10 @@ def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
                     "controller": controller,
                     "scenario": scenario,
                     "runs": len(stats),
-                    "mean_approach_speed": speed,
-                    "ci95": ci,
+                    "mean_approach_speed": mean(speeds),
+                    "iqm_approach_speed": iqm,
+                    "ci95_low": low,
+                    "ci95_high": high,
                     "compliant_runs": sum(s["violating"] == 0 for s in stats),
                     "violating_episodes": sum(s["violating"] for s in stats),
                     "joined_fraction": sum(s["joined"] for s in stats)
@@ -132,15 +103,16 @@ def markdown(rows: list[dict], keys: list[str], skipped: list[str], mismatch: li
         ]
     out += [
         "",
-        "| group | controller | scenario | runs | approach speed (m/s) ± 95 % CI | "
+        "| group | controller | scenario | runs | approach speed (m/s): mean | IQM [95 % CI] | "
         "compliant runs | joined | worst time to join (s) | wall time (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        ci = "" if r["ci95"] is None else f" ± {r['ci95']:.1f}"
+        ci = "" if r["ci95_low"] is None else f" [{r['ci95_low']:.1f}, {r['ci95_high']:.1f}]"
         out.append(
             f"| {r['group']} | {r['controller']} | {r['scenario']} | {r['runs']} | "
-            f"{r['mean_approach_speed']:.1f}{ci} | {r['compliant_runs']}/{r['runs']} | "
+            f"{r['mean_approach_speed']:.1f} | {r['iqm_approach_speed']:.1f}{ci} | "
+            f"{r['compliant_runs']}/{r['runs']} | "
             f"{100 * r['joined_fraction']:.1f} % | {num(r['worst_time_to_join'], 0)} | "
             f"{num(r['mean_wall_time'], 0)} |"
         )

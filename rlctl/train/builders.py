@@ -95,7 +95,8 @@ def _worker_env(cfg: TrainConfig, num_envs: int, seed: int):
 def connect_ray(spec: RaySpec) -> None:
     """Join the Ray cluster ``spec.address`` names (once per process); a cluster that cannot
     be reached or refuses us is the user's to fix: a ``ConfigError`` naming the address."""
-    import ray  # the optional extra: only a run with collector.backend=ray imports it
+    # the optional extra: only a run with collector.backend=ray imports it
+    import ray
 
     if ray.is_initialized():
         return
