@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import json
 import os
 import sys
 from pathlib import Path
@@ -27,6 +28,8 @@ from rlctl.apps.sweep import record_failure, record_success
 from rlctl.certify import job as certify_job
 from rlctl.compare import job as compare_job
 from rlctl.evaluate.job import run_eval
+from rlctl.output.atomic import atomic_write_text
+from rlctl.output.provenance import provenance
 from rlctl.policies.files import ArtifactError
 from rlctl.schema.checks import ConfigError
 from rlctl.schema.store import register_schemas
@@ -83,6 +86,7 @@ def _job(body):
     recorded (``FAILED`` in its run directory) and the job returns NaN, so the other jobs
     run and keep their results; a single run fails normally (``user_errors`` reports)."""
     run_dir = _run_dir()
+    atomic_write_text(run_dir / "provenance.json", json.dumps(provenance(), indent=2) + "\n")
     try:
         result = body(run_dir)
     except Exception as err:
@@ -144,9 +148,23 @@ COMMANDS = {
     "certify": _typed_app("certify", certify_job.run_certify),
 }
 PLAIN_COMMANDS = {"compare": compare_job.main, "view": view.main}
-USAGE = (
-    f"usage: rlctl {{{','.join(COMMANDS)}}} [hydra overrides]  (rlctl eval --help)\n"
-    "       rlctl compare SWEEP_DIR [RUN_DIR ...] | rlctl view RUN_DIR [--web]"
+SUMMARIES = {
+    "eval": "evaluate controllers on scenarios: metrics.csv, summary.md, eval.rrd",
+    "train": "train a SAC/PPO policy (experiment=NAME; resume=RUN continues one)",
+    "analyze": "heat maps, arrow fields and consistency checks of a policy on a grid",
+    "certify": "prove properties of the policy network on every grid cell (CROWN bounds)",
+    "discretize": "the grid policy (DISCRETE RL) of a trained network, verified",
+    "export-c": "a grid policy as a C header",
+    "reproduce": "every table of the paper into experiments/results/paper.md",
+    "compare": "compare run or sweep directories: compare.md/.csv/.png/.rrd",
+    "view": "open the .rrd recordings of a run directory in the rerun viewer",
+}
+USAGE = "\n".join(
+    [
+        "usage: rlctl COMMAND [hydra overrides]   (rlctl COMMAND --help: its options)",
+        "",
+        *[f"  {name:<11} {line}" for name, line in SUMMARIES.items()],
+    ]
 )
 
 
@@ -167,6 +185,9 @@ def main(argv: list[str] | None = None) -> None:
     Exits with status 2 and the usage on an unknown command, with a hint on a renamed key.
     """
     args = sys.argv[1:] if argv is None else list(argv)
+    if args in (["--help"], ["-h"]):
+        print(USAGE)
+        return
     if args and args[0] in PLAIN_COMMANDS:
         PLAIN_COMMANDS[args[0]](args[1:])
         return

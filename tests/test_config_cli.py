@@ -1,5 +1,6 @@
 """Config validation, the Hydra CLI, determinism and atomic outputs of ``rlctl eval``."""
 
+import json
 import os
 import subprocess
 
@@ -7,6 +8,7 @@ import pytest
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError, ValidationError
 
+from rlctl.cli import COMMANDS, PLAIN_COMMANDS, main
 from rlctl.evaluate import job
 from rlctl.evaluate.job import run_eval, to_eval_config
 from rlctl.output.atomic import atomic_path
@@ -68,6 +70,13 @@ def test_cli_writes_the_run_directory(tmp_path):
         assert (out / name).stat().st_size > 0, name
     assert (out / ".hydra" / "config.yaml").exists()
     assert "spawn_ahead" in run.stdout and "mean approach speed" in run.stdout
+    assert "mean approach speed" in (out / "eval.log").read_text()  # what the user saw
+    made_by = json.loads((out / "provenance.json").read_text())
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True)
+    if head.returncode == 0:  # a git checkout: the run names the commit it ran
+        assert made_by["git_commit"] == head.stdout.decode().strip()
+        assert isinstance(made_by["git_dirty"], bool)
+    assert made_by["packages"]["torchrl"] and made_by["host"]
     header = (out / "metrics.csv").read_text().splitlines()[0]
     assert header == (
         "scenario,controller,episode,seed,approach_speed,success,time_to_join,"
@@ -147,6 +156,16 @@ def test_help_lists_the_config_groups():
     assert run.returncode == 0, run.stderr
     assert "env: default" in run.stdout and "supervisor: default, paper" in run.stdout
     assert "batch_size: 1024" in run.stdout and "cone_margin: 10.0" in run.stdout
+
+
+def test_rlctl_help_has_a_line_per_command(capsys):
+    main(["--help"])
+    out = capsys.readouterr().out
+    for name in [*COMMANDS, *PLAIN_COMMANDS]:
+        assert any(line.strip().startswith(f"{name} ") for line in out.splitlines()), name
+    with pytest.raises(SystemExit) as exit_:
+        main([])  # no command: the same list, on stderr, exit 2
+    assert exit_.value.code == 2 and "export-c" in capsys.readouterr().err
 
 
 def test_a_swarm_turn_a_drone_at_v_max_cannot_follow_is_rejected():

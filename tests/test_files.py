@@ -23,7 +23,7 @@ from rlctl.policies.networks import make_actor
 from rlctl.policies.registry import check_controller_names
 from rlctl.schema.checks import ConfigError
 from rlctl.train.builders import make_train_env
-from rlctl.train.checkpoint import load_checkpoint
+from rlctl.train.checkpoint import load_checkpoint, save_policy
 from rlctl.train.sac import SacAlgorithm
 
 from .conftest import COARSE, POLICY, train_config
@@ -154,6 +154,15 @@ def test_a_damaged_grid_is_refused_on_load(tmp_path, damage, message):
     write_payload(tmp_path / "grid.pt", payload)
     with pytest.raises(ArtifactError, match=message):
         load_grid(tmp_path / "grid.pt")
+
+
+def test_a_saved_policy_and_grid_say_where_they_came_from(tmp_path):
+    save_policy(tmp_path / "p.pt", actor_state={}, config_yaml="x: 1", info={})
+    grid = discretize(POLICY, COARSE)
+    for payload in (read_payload(tmp_path / "p.pt", POLICY_FORMAT), grid):
+        made_by = payload["provenance"]
+        assert set(made_by) >= {"git_commit", "git_dirty", "packages", "host"}
+        assert made_by["packages"]["torch"].startswith("2.13")
 
 
 def test_a_policy_with_non_finite_weights_is_refused(tmp_path):

@@ -15,6 +15,7 @@ from rlctl.evaluate.runner import EpisodeBatch, evaluate
 from rlctl.output.recording import APP_ID, recording_id
 from rlctl.record.episode import rising_edges
 from rlctl.record.eval_recording import episode_path, write_eval_recording
+from rlctl.record.plots import approach_speed_boxplot, box_data
 
 from .conftest import eval_config
 
@@ -243,3 +244,19 @@ def test_padding_after_an_episode_is_dropped(tmp_path):
     assert _column(temporal["/runs/s/c/ep0/events/safeguards"], "step") == [1]
     assert not temporal["/runs/s/c/ep1/events/safeguards"]
     assert [p.name for p in tmp_path.iterdir()] == ["eval.rrd"]
+
+
+def test_box_plots_mark_the_controllers_that_broke_the_constraint(tmp_path):
+    rows = [
+        {"scenario": "s", "controller": c, "approach_speed": v, "compliant": ok}
+        for c, v, ok in [
+            ("pursuit", 80.0, "False"),
+            ("pursuit", 81.0, "True"),
+            ("prop", 60.0, True),
+        ]
+    ]
+    data, labels, violating = box_data(rows, "s", ["pursuit", "prop"])
+    assert labels == ["× pursuit (1)", "prop"] and violating == [1, 0]
+    assert data == [[80.0, 81.0], [60.0]]
+    approach_speed_boxplot(tmp_path / "box.png", rows)
+    assert (tmp_path / "box.png").stat().st_size > 0

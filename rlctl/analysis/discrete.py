@@ -17,6 +17,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 
 from rlctl.controllers.baselines import straight_swarm_inputs
+from rlctl.output.provenance import provenance
 from rlctl.policies.files import GRID_FORMAT, file_sha256, policy_path
 from rlctl.policies.learned import load_rl_controller
 from rlctl.schema.grid import GridSpec
@@ -53,4 +54,5 @@ def discretize(source: Path, spec: GridSpec) -> dict:
         "source_sha256": file_sha256(policy_path(source)),
         "source": str(source),
         "config": OmegaConf.to_yaml(OmegaConf.structured(train_cfg)),
+        "provenance": provenance(),
     }

@@ -13,6 +13,7 @@ from rlctl.analysis.export_c import write_c_header
 from rlctl.analysis.recording import write_analysis_recording
 from rlctl.analysis.verify import verification_markdown, verify_grid
 from rlctl.output.atomic import atomic_write_text
+from rlctl.output.console import say
 from rlctl.policies.files import (
     CERTIFICATE_FORMAT,
     GRID_FORMAT,
@@ -154,8 +155,8 @@ def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
         report_md=md,
         certificate=load_certificate(cfg),
     )
-    print(md)
-    print(f"run directory: {run_dir}")
+    say(md)
+    say(f"run directory: {run_dir}")
     return report
 
 
@@ -173,8 +174,8 @@ def run_discretize(cfg: DiscretizeConfig, run_dir: Path) -> Path:
     atomic_write_text(run_dir / "verification.json", json.dumps(report, indent=2) + "\n")
     md = verification_markdown(report)
     atomic_write_text(run_dir / "verification.md", md)
-    print(md)
-    print(
+    say(md)
+    say(
         f"grid file: {out} ({grid.actions.shape[0]}x{grid.actions.shape[1]}x"
         f"{grid.actions.shape[2]} cells)"
     )
@@ -187,5 +188,5 @@ def run_export_c(cfg: ExportCConfig, run_dir: Path) -> Path:
     grid = load_grid(Path(cfg.grid))
     out = Path(cfg.out) if cfg.out else run_dir / f"{cfg.prefix}.h"
     write_c_header(out, grid, cfg.prefix)
-    print(f"C header: {out}")
+    say(f"C header: {out}")
     return out

@@ -18,6 +18,7 @@ from rlctl.evaluate.job import check_eval
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
 from rlctl.output.atomic import atomic_write_text
+from rlctl.output.console import say
 from rlctl.policies.files import write_payload
 from rlctl.record.plots import approach_speed_boxplot
 from rlctl.schema.eval import EvalConfig
@@ -304,6 +305,6 @@ def run_reproduce(cfg: ReproduceConfig, run_dir: Path) -> Path:
     out = Path(cfg.out) if cfg.out else (default if default.is_dir() and not cfg.quick else run_dir)
     atomic_write_text(out / "paper.md", "\n".join(lines) + "\n")
     approach_speed_boxplot(out / "paper_boxplots.png", rows)
-    print("\n".join(lines))
-    print(f"written: {out / 'paper.md'}")
+    say("\n".join(lines))
+    say(f"written: {out / 'paper.md'}")
     return out / "paper.md"

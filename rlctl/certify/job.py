@@ -27,6 +27,7 @@ from rlctl.certify.report import (
 )
 from rlctl.certify.subject import ACTION_SLACK, Subject, replayed_commands
 from rlctl.output.atomic import atomic_write_text
+from rlctl.output.console import say
 from rlctl.policies.files import (
     CERTIFICATE_FORMAT,
     TRUST_MAP_FORMAT,
@@ -125,7 +126,7 @@ def certify_property(name: str, subject, controllers, cells: Cells, cfg: Certify
         at_centre = (margin[:, 0] > 0) & prop.applicable(cells.lo, cells.hi)
     replay = replay_counterexamples(prop, verdicts, controllers, cells)
     summary = property_summary(verdicts, cells.inside, at_centre, replay, cells.centres)
-    print(f"{name}: {summary['counts']} in {verdicts.seconds:.1f} s", flush=True)
+    say(f"{name}: {summary['counts']} in {verdicts.seconds:.1f} s")
     return summary, verdicts.status
 
 
@@ -215,6 +216,6 @@ def run_certify(cfg: CertifyConfig, run_dir: Path) -> dict:
     write_certificate_recording(
         run_dir / "certificate.rrd", statuses, cfg.grid, f"certify/{run_dir.resolve()}", md
     )
-    print(md)
-    print(f"run directory: {run_dir}")
+    say(md)
+    say(f"run directory: {run_dir}")
     return report

@@ -12,6 +12,7 @@ from rlctl.compare.recording import write_compare_recording
 from rlctl.compare.runs import CompareError, discover, environment_mismatch, group_runs
 from rlctl.compare.table import COLUMNS, comparison_rows, markdown
 from rlctl.output.atomic import atomic_write_text
+from rlctl.output.console import say
 
 
 def _csv(rows: list[dict]) -> str:
@@ -49,8 +50,8 @@ def run_compare(
     comparison_figure(out / "compare.png", groups)
     if recording:
         write_compare_recording(out / "compare.rrd", groups, run_id=f"compare/{out.resolve()}")
-    print(text)
-    print(f"comparison written to {out}")
+    say(text)
+    say(f"comparison written to {out}")
     return out
 
 

@@ -10,7 +10,7 @@ from statistics import mean
 
 from rlctl.compare.runs import Run
 from rlctl.compare.stats import iqm_ci
-from rlctl.evaluate.report import truthy
+from rlctl.output.csv_values import truthy
 
 COLUMNS = [
     "group",

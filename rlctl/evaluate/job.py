@@ -9,6 +9,7 @@ from omegaconf import DictConfig, OmegaConf
 from rlctl.controllers.supervisor import zone_outlines
 from rlctl.evaluate.report import summarize, write_metrics_csv, write_summary
 from rlctl.evaluate.runner import PolicyFactory, evaluate
+from rlctl.output.console import say
 from rlctl.policies.learned import load_actor
 from rlctl.policies.registry import check_controller_names, uses_policy
 from rlctl.record.eval_recording import write_eval_recording
@@ -57,12 +58,12 @@ def run_eval(
         )
     if zones is not None:
         allocation_map(run_dir / "allocation_map.png", zones, eval_cfg.supervisor.name)
-    print(table)
+    say(table)
     if uses_policy(eval_cfg.controllers):
         _, train_cfg = load_actor(eval_cfg.policy)
-        print(
+        say(
             f"rl = {eval_cfg.policy}: {train_cfg.variant.name} {train_cfg.algo.name.upper()}, "
             f"seed {train_cfg.seed}, {train_cfg.collector.total_frames} frames"
         )
-    print(f"run directory: {run_dir}")
+    say(f"run directory: {run_dir}")
     return summary

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from rlctl.evaluate.metrics import ATTRIBUTION_COLUMNS, METRIC_COLUMNS
 from rlctl.output.atomic import atomic_write_text
+from rlctl.output.csv_values import truthy
 
 CSV_COLUMNS = ["scenario", "controller", "episode", "seed", *METRIC_COLUMNS]
 
@@ -83,11 +84,6 @@ def _mean(rows: list[dict], key: str) -> float | None:
     values = [float(r[key]) for r in rows if r.get(key) not in (None, "")]
     values = [v for v in values if not math.isnan(v)]
     return sum(values) / len(values) if values else None
-
-
-def truthy(value) -> bool:
-    """A boolean from a row: a Python bool, or its text as read back from metrics.csv."""
-    return value in (True, 1, "1", "True", "true")
 
 
 def write_summary(run_dir: Path, summary: dict) -> str:

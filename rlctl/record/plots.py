@@ -6,28 +6,40 @@ import csv
 import math
 from pathlib import Path
 
+from rlctl.output.csv_values import truthy
 from rlctl.output.figures import plt, save_figure
 from rlctl.record.episode import OTHER_ZONE_COLOR, ZONE_COLORS
 
 
+def box_data(rows: list[dict], scenario: str, controllers: list[str]):
+    """Per controller on ``scenario``: approach speeds, tick label, violating episodes."""
+    mine = [
+        [r for r in rows if r["scenario"] == scenario and r["controller"] == c] for c in controllers
+    ]
+    violating = [sum(not truthy(r["compliant"]) for r in rs) for rs in mine]
+    labels = [f"× {c} ({k})" if k else c for c, k in zip(controllers, violating, strict=True)]
+    return [[float(r["approach_speed"]) for r in rs] for rs in mine], labels, violating
+
+
 def approach_speed_boxplot(path: Path, rows: list[dict]) -> None:
-    """Box plots of the approach speed per scenario, one box per controller (paper annex)."""
+    """Box plots of the approach speed per scenario, one box per controller (paper annex).
+
+    A controller that broke the direction constraint in any episode is drawn red with its
+    label marked "× (k)", k its violating episodes: its speed was not earned compliantly.
+    """
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     fig, axes = plt.subplots(
         1, len(scenarios), figsize=(3.2 * len(scenarios) + 1, 3.6), squeeze=False
     )
     for ax, scenario in zip(axes[0], scenarios, strict=True):
-        data = [
-            [
-                float(r["approach_speed"])
-                for r in rows
-                if r["scenario"] == scenario and r["controller"] == c
-            ]
-            for c in controllers
-        ]
-        ax.boxplot(data, showfliers=True)
-        ax.set_xticks(range(1, len(controllers) + 1), controllers, rotation=30, ha="right")
+        data, labels, violating = box_data(rows, scenario, controllers)
+        boxes = ax.boxplot(data, showfliers=True, patch_artist=True)
+        for box, k in zip(boxes["boxes"], violating, strict=True):
+            box.set_facecolor("#f4a3a3" if k else "white")
+        ax.set_xticks(range(1, len(controllers) + 1), labels, rotation=30, ha="right")
+        for tick, k in zip(ax.get_xticklabels(), violating, strict=True):
+            tick.set_color("#c00000" if k else "black")
         ax.set_title(scenario)
         ax.grid(axis="y", alpha=0.3)
     axes[0][0].set_ylabel("approach speed (m/s)")

@@ -66,7 +66,8 @@ def make_collector(
         init_random_frames=init_random_frames,
     )
     if c.backend == "local" and c.workers == 1:
-        return Collector(env, actor, **common)
+        # the actor needs no env transform of its own: say so, rather than be warned (0.14)
+        return Collector(env, actor, auto_register_policy_transforms=False, **common)
     per = c.num_envs // c.workers
     env_fns = [partial(_worker_env, cfg, per, worker_seed + k) for k in range(c.workers)]
     options = {}

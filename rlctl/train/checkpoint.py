@@ -19,6 +19,7 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from rlctl.output.atomic import atomic_path, atomic_write_text
+from rlctl.output.provenance import provenance
 from rlctl.policies.files import (
     BUFFER_FORMAT,
     CHECKPOINT_FORMAT,
@@ -137,5 +138,12 @@ def run_config_yaml(cfg: TrainConfig) -> str:
 def save_policy(path: Path, *, actor_state: dict, config_yaml: str, info: dict) -> None:
     """A small, self-describing policy file: the actor and the config that trained it."""
     write_payload(
-        path, {"format": POLICY_FORMAT, "actor": actor_state, "config": config_yaml, **info}
+        path,
+        {
+            "format": POLICY_FORMAT,
+            "actor": actor_state,
+            "config": config_yaml,
+            "provenance": provenance(),
+            **info,
+        },
     )
