@@ -15,7 +15,7 @@ from rlctl.evaluate.runner import EpisodeBatch, evaluate
 from rlctl.output.recording import APP_ID, recording_id
 from rlctl.record.episode import rising_edges
 from rlctl.record.eval_recording import episode_path, write_eval_recording
-from rlctl.record.plots import approach_speed_boxplot, box_data
+from rlctl.record.plots import approach_speed_boxplot, box_data, learning_curve
 
 from .conftest import eval_config
 
@@ -260,3 +260,29 @@ def test_box_plots_mark_the_controllers_that_broke_the_constraint(tmp_path):
     assert data == [[80.0, 81.0], [60.0]]
     approach_speed_boxplot(tmp_path / "box.png", rows)
     assert (tmp_path / "box.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    "columns",
+    [
+        "frames,updates,loss_actor,loss_qvalue,loss_alpha,alpha,entropy,episode_reward,"
+        "episodes,eval_scenario,eval_approach_speed,eval_compliant,wall_time,eval_time",
+        "frames,updates,loss_objective,loss_critic,loss_entropy,entropy,episode_reward,"
+        "episodes,eval_scenario,eval_approach_speed,eval_compliant,wall_time,eval_time",
+    ],
+    ids=["sac", "ppo"],
+)
+def test_the_learning_curve_draws_a_short_run_of_either_algorithm(tmp_path, columns):
+    """Two batches, one eval, no finished episode: every logged column still shows."""
+    keys = columns.split(",")
+    rows = [dict.fromkeys(keys, "") for _ in range(2)]
+    for i, row in enumerate(rows):
+        row.update(frames=str(256 * (i + 1)), updates=str(13 * i), wall_time=str(1.5 * i + 1))
+        for key in keys:
+            if key.startswith(("loss", "alpha", "entropy")):
+                row[key] = str(0.1 * (i + 1))
+    rows[1].update(eval_scenario="spawn_ahead", eval_approach_speed="12.3", eval_compliant="1")
+    text = ",".join(keys) + "\n" + "\n".join(",".join(r[k] for k in keys) for r in rows) + "\n"
+    (tmp_path / "train.csv").write_text(text)
+    learning_curve(tmp_path / "curve.png", tmp_path / "train.csv")
+    assert (tmp_path / "curve.png").stat().st_size > 10_000

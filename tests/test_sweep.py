@@ -99,6 +99,7 @@ def test_compare_groups_by_variant_and_matches_the_runs(sweep):
     curves = {p for p in paths if "/learning/" in p}
     assert listed and set(listed) == curves  # every curve listed, no panel empty on open
     assert (out / "compare.png").stat().st_size > 0
+    assert "Fewer than 3 runs (seeds) in: " in (out / "compare.md").read_text()  # 2 per group
 
 
 def test_iqm_and_its_bootstrap_interval_across_runs():

@@ -12,6 +12,9 @@ from rlctl.compare.runs import Run
 from rlctl.compare.stats import iqm_ci
 from rlctl.output.csv_values import truthy
 
+MIN_SEEDS = 3
+"""Below this many runs a group's interval is flagged in compare.md."""
+
 COLUMNS = [
     "group",
     "controller",
@@ -116,6 +119,13 @@ def markdown(rows: list[dict], keys: list[str], skipped: list[str], mismatch: li
             f"{100 * r['joined_fraction']:.1f} % | {num(r['worst_time_to_join'], 0)} | "
             f"{num(r['mean_wall_time'], 0)} |"
         )
+    few = sorted({r["group"] for r in rows if r["runs"] < MIN_SEEDS})
+    if few:
+        out += [
+            "",
+            f"Fewer than {MIN_SEEDS} runs (seeds) in: {', '.join(few)}. An interval from so "
+            "few is no evidence that one variant beats another; run more seeds.",
+        ]
     if skipped:
         out += ["", "Skipped (not comparable):", *[f"- {s}" for s in skipped]]
     return "\n".join(out) + "\n"

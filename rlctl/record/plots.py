@@ -6,6 +6,8 @@ import csv
 import math
 from pathlib import Path
 
+import numpy as np
+
 from rlctl.output.csv_values import truthy
 from rlctl.output.figures import plt, save_figure
 from rlctl.record.episode import OTHER_ZONE_COLOR, ZONE_COLORS
@@ -47,29 +49,70 @@ def approach_speed_boxplot(path: Path, rows: list[dict]) -> None:
     save_figure(fig, path, dpi=110)
 
 
+LEARNING_PANELS = [
+    ("reward per finished episode", ["episode_reward"]),
+    ("eval approach speed (m/s)", ["eval_approach_speed"]),
+    ("losses", ["loss_actor", "loss_qvalue", "loss_objective", "loss_critic"]),
+    ("temperature, entropy, entropy loss", ["alpha", "entropy", "loss_alpha", "loss_entropy"]),
+]
+"""Panels of ``learning_curve.png``: each plots the columns of train.csv it finds (SAC's or
+PPO's), so one figure serves both algorithms."""
+
+
 def learning_curve(path: Path, train_csv: Path) -> None:
-    """Episode reward and periodic eval approach speed against frames."""
+    """The columns of ``train.csv`` against frames, wall-clock minutes on a top axis.
+
+    Every point is marked, so a short run (one eval, a few batches) still shows; a panel
+    with nothing to show yet says so instead of staying blank.
+    """
     with open(train_csv, newline="") as f:
         rows = list(csv.DictReader(f))
-    fig, (ax_r, ax_e) = plt.subplots(1, 2, figsize=(10, 3.6))
-    frames = [int(r["frames"]) for r in rows if r["episode_reward"]]
-    ax_r.plot(frames, [float(r["episode_reward"]) for r in rows if r["episode_reward"]], lw=1)
-    ax_r.set_xlabel("frames")
-    ax_r.set_ylabel("reward per finished episode")
-    evals = [r for r in rows if r["eval_approach_speed"]]
-    ax_e.plot(
-        [int(r["frames"]) for r in evals],
-        [float(r["eval_approach_speed"]) for r in evals],
-        marker="o",
-    )
-    ax_e.set_xlabel("frames")
-    ax_e.set_ylabel(
-        f"eval approach speed (m/s){' — ' + evals[0]['eval_scenario'] if evals else ''}"
-    )
-    for ax in (ax_r, ax_e):
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    scenario = next((r["eval_scenario"] for r in rows if r.get("eval_scenario")), "")
+    for ax, (title, keys) in zip(axes.flat, LEARNING_PANELS, strict=True):
+        for key in keys:
+            points = [(int(r["frames"]), float(r[key])) for r in rows if r.get(key)]
+            if points:
+                ax.plot(*zip(*points, strict=True), marker=".", lw=1, label=key)
+        label = f"{title} — {scenario}" if "eval" in title and scenario else title
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("frames")
         ax.grid(alpha=0.3)
+        if not ax.lines:
+            ax.text(0.5, 0.5, "nothing logged yet", ha="center", transform=ax.transAxes)
+        elif len(ax.lines) > 1:
+            ax.legend(fontsize=7)
+        _wall_clock_axis(ax, rows)
     fig.tight_layout()
     save_figure(fig, path, dpi=110)
+
+
+def _wall_clock_axis(ax, rows: list[dict]) -> None:
+    """A top axis in wall-clock time (minutes, or seconds for a run under two minutes),
+    read off train.csv's ``wall_time`` at each frame."""
+    timed = [(int(r["frames"]), float(r["wall_time"])) for r in rows if r.get("wall_time")]
+    if len(timed) < 2:
+        return
+    frames, seconds = (np.array(v, dtype=float) for v in zip(*timed, strict=True))
+    unit, scale = ("min", 60.0) if seconds[-1] >= 120 else ("s", 1.0)
+    clock = seconds / scale
+    top = ax.secondary_xaxis(
+        "top",
+        functions=(
+            lambda f: _extrapolate(f, frames, clock),
+            lambda t: _extrapolate(t, clock, frames),
+        ),
+    )
+    top.set_xlabel(f"wall clock ({unit})", fontsize=8)
+
+
+def _extrapolate(x, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp``, continued linearly past both ends (an axis must stay invertible)."""
+    x = np.asarray(x, dtype=float)
+    y = np.interp(x, xp, fp)
+    low = fp[0] + (x - xp[0]) * (fp[1] - fp[0]) / (xp[1] - xp[0])
+    high = fp[-1] + (x - xp[-1]) * (fp[-1] - fp[-2]) / (xp[-1] - xp[-2])
+    return np.where(x < xp[0], low, np.where(x > xp[-1], high, y))
 
 
 def allocation_map(path: Path, zones: list[tuple[str, str, list]], name: str) -> None:
