@@ -6,6 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import rlctl.envs.gym_env  # noqa: F401  (registers rlctl/DroneFormation-v0)
+from rlctl.envs.gym_env import DroneFormationGymEnv
 
 ENV_ID = "rlctl/DroneFormation-v0"
 
@@ -17,6 +18,22 @@ def test_check_env(heading_only):
     assert env.action_space.shape == ((1,) if heading_only else (2,))
     check_env(env.unwrapped, skip_render_check=True)
     env.close()
+
+
+def test_rgb_array_frames_show_the_drone_and_its_set_point():
+    env = gymnasium.make(ENV_ID, scenario="catch_up", render_mode="rgb_array")
+    check_env(env.unwrapped)  # Gymnasium's render checks included
+    env.reset(seed=3)
+    first = env.render()
+    for _ in range(50):
+        env.step(np.array([0.3, 1.0], np.float32))
+    frame = env.render()
+    assert frame.shape == (256, 256, 3) and frame.dtype == np.uint8
+    blue, green = (frame == (20, 60, 200)).all(-1), (frame == (30, 160, 60)).all(-1)
+    assert blue.any() and green.any()  # the drone and the set point are drawn
+    assert not np.array_equal(frame, first)  # it moved
+    with pytest.raises(ValueError, match="render_mode='ansi' is invalid"):
+        DroneFormationGymEnv(render_mode="ansi")
 
 
 def test_step_info_and_types():
@@ -72,3 +89,33 @@ def test_overrides_reach_the_core():
     env = gymnasium.make(ENV_ID, scenario="catch_up", env={"v_max": 180.0}, reward={})
     core = env.unwrapped._env.base_env
     assert core.limits.v_max == 180.0 and core.scenario.name == "catch_up"
+
+
+def test_make_vec_steps_the_batched_core_and_matches_the_single_env():
+    vec = gymnasium.make_vec(ENV_ID, num_envs=8, scenario="catch_up")
+    assert type(vec).__name__ == "DroneFormationVectorEnv"  # the batched core, not 8 envs
+    assert vec.observation_space.shape == (8, 5) and vec.action_space.shape == (8, 2)
+    actions = np.random.default_rng(0).uniform(-1, 1, (60, 2)).astype(np.float32)
+    single = _rollout(gymnasium.make(ENV_ID, scenario="catch_up"), 42, actions)
+    obs, info = vec.reset(seed=42)
+    trace = [obs[0]]
+    for action in actions[: len(single) - 1]:
+        obs, reward, terminated, truncated, info = vec.step(np.tile(action, (8, 1)))
+        row = [reward[0], info["distance"][0], terminated[0], truncated[0]]
+        trace.append(np.concatenate([obs[0], row]))
+    np.testing.assert_allclose(np.stack([np.resize(t, 9) for t in trace]), single, atol=1e-5)
+
+
+def test_the_vector_env_resets_finished_envs_in_the_same_step():
+    vec = gymnasium.make_vec(ENV_ID, num_envs=4, scenario="catch_up")
+    obs, info = vec.reset(seed=0)
+    for _ in range(2000):
+        before = info["distance"]
+        obs, _, terminated, truncated, info = vec.step(np.tile([0.0, 1.0], (4, 1)))
+        if "final_obs" in info:
+            break
+    done = terminated | truncated
+    assert done.any() and (info["_final_obs"] == done).all()
+    final = info["final_info"]["distance"][done]
+    assert (final < before[done]).all()  # the finished episode's last step closed in
+    assert (info["distance"][done] > 1500).all()  # obs and info: the next episode's start

@@ -24,6 +24,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
+from rlctl.envs.render import draw_frame
 from rlctl.schema.checks import ConfigError
 from rlctl.schema.control import SafeguardSpec
 from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenario
@@ -56,6 +57,24 @@ def load_scenario(name: str) -> ScenarioSpec:
     return _structured(ScenarioSpec, f"scenario.{name}", OmegaConf.to_container(cfg))
 
 
+def make_core(
+    scenario: str, env: dict | None, reward: dict | None, heading_only: bool, *, num_envs: int
+):
+    """The batched TorchRL env behind both Gymnasium faces, its config checked first."""
+    env_spec: EnvSpec = _structured(EnvSpec, "env", env)
+    validate_env(env_spec)
+    sc = load_scenario(scenario)
+    validate_scenario(f"scenario.{scenario}", sc, env_spec)
+    return make_env(
+        env_spec,
+        sc,
+        num_envs=num_envs,
+        reward=_structured(RewardSpec, "reward", reward),
+        safeguards=SafeguardSpec() if heading_only else None,
+        heading_only=heading_only,
+    )
+
+
 class DroneFormationGymEnv(gymnasium.Env):
     """A single drone joining its formation; see the module docstring.
 
@@ -65,7 +84,7 @@ class DroneFormationGymEnv(gymnasium.Env):
     space. ``reset(seed=s)`` restarts the episode stream of seed s, so a seed fixes the episode.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(
         self,
@@ -75,21 +94,11 @@ class DroneFormationGymEnv(gymnasium.Env):
         heading_only: bool = False,
         render_mode: str | None = None,
     ):
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None, 'rgb_array'")
         self.render_mode = render_mode
-        env_spec: EnvSpec = _structured(EnvSpec, "env", env)
-        validate_env(env_spec)
-        sc = load_scenario(scenario)
-        validate_scenario(f"scenario.{scenario}", sc, env_spec)
-        self._env = make_env(
-            env_spec,
-            sc,
-            num_envs=1,
-            reward=_structured(RewardSpec, "reward", reward),
-            safeguards=SafeguardSpec() if heading_only else None,
-            heading_only=heading_only,
-        )
+        self._trail: list[np.ndarray] = []
+        self._env = make_core(scenario, env, reward, heading_only, num_envs=1)
         self._td = None
         self.observation_space = spaces.Box(-1.0, 1.0, (5,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1 if heading_only else 2,), np.float32)
@@ -107,6 +116,7 @@ class DroneFormationGymEnv(gymnasium.Env):
         if seed is not None:
             self._env.set_seed(seed)
         self._td = self._env.reset()
+        self._trail = [self._rel_pos()]
         return self._obs(), self._info()
 
     def step(self, action):
@@ -121,6 +131,7 @@ class DroneFormationGymEnv(gymnasium.Env):
         self._td.set("action", torch.from_numpy(action).reshape(1, -1))
         self._td = self._env.step(self._td)["next"]
         td = self._td
+        self._trail.append(self._rel_pos())
         return (
             self._obs(),
             float(td["reward"]),
@@ -128,6 +139,16 @@ class DroneFormationGymEnv(gymnasium.Env):
             bool(td["truncated"]),
             self._info(),
         )
+
+    def render(self) -> np.ndarray | None:
+        """With ``render_mode="rgb_array"``: a [256, 256, 3] uint8 top-down frame in the
+        swarm's frame (``rlctl.envs.render``); None otherwise."""
+        if self.render_mode != "rgb_array" or self._td is None:
+            return None
+        return draw_frame(np.stack(self._trail), float(self._td["rel_heading"][0]))
+
+    def _rel_pos(self) -> np.ndarray:
+        return self._td["rel_pos"][0].numpy().astype(np.float64)
 
     def _obs(self) -> np.ndarray:
         # Clip the float rounding of the unit vector (|x| = 1 + 1e-7) back into the space.
@@ -146,4 +167,8 @@ ENV_ID = "rlctl/DroneFormation-v0"
 # Gymnasium's convention: the module that defines an env registers it, so that
 # ``gymnasium.make("rlctl.envs.gym_env:rlctl/DroneFormation-v0")`` imports and finds it.
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="rlctl.envs.gym_env:DroneFormationGymEnv")
+    gymnasium.register(
+        id=ENV_ID,
+        entry_point="rlctl.envs.gym_env:DroneFormationGymEnv",
+        vector_entry_point="rlctl.envs.gym_vector:DroneFormationVectorEnv",
+    )

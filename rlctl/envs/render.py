@@ -1,0 +1,55 @@
+"""A top-down frame of one drone in its swarm's frame, as an RGB array (Gymnasium's
+``render_mode="rgb_array"``, so ``RecordVideo`` and SB3 work unchanged).
+
+The view is centred on the set position, along-track to the right: the set point (green),
+the drone (blue) with its heading, its trail (grey) and the compliant half-plane's edge
+(the lateral axis through the drone, red: the drone's velocity must not point left of it).
+The scale fits the trail; the frame is drawn with numpy alone, no display needed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SIZE = 256
+"""Frame width and height (pixels)."""
+
+
+def _pixels(points: np.ndarray, half_width: float) -> np.ndarray:
+    """[K, 2] metres (along, lateral) -> [K, 2] (row, column) pixels."""
+    scaled = (points / half_width + 1.0) / 2.0 * (SIZE - 1)
+    return np.stack((SIZE - 1 - scaled[:, 1], scaled[:, 0]), axis=1)
+
+
+def _disc(frame: np.ndarray, centre: np.ndarray, radius: float, colour) -> None:
+    rows, cols = np.ogrid[:SIZE, :SIZE]
+    frame[(rows - centre[0]) ** 2 + (cols - centre[1]) ** 2 <= radius**2] = colour
+
+
+def _line(frame: np.ndarray, a: np.ndarray, b: np.ndarray, colour) -> None:
+    n = int(np.abs(b - a).max()) + 2
+    points = np.round(a + (b - a) * np.linspace(0.0, 1.0, n)[:, None]).astype(int)
+    inside = ((points >= 0) & (points < SIZE)).all(axis=1)
+    frame[points[inside, 0], points[inside, 1]] = colour
+
+
+def draw_frame(trail: np.ndarray, rel_heading: float) -> np.ndarray:
+    """``trail`` [K, 2]: the drone minus its set position in the swarm frame (m), oldest
+    first; ``rel_heading`` (rad) the drone's heading relative to the swarm's."""
+    frame = np.full((SIZE, SIZE, 3), 255, dtype=np.uint8)
+    half_width = max(500.0, 1.15 * float(np.abs(trail).max()))
+    centre = _pixels(np.zeros((1, 2)), half_width)[0]
+    _line(frame, np.array([0, centre[1]]), np.array([SIZE - 1, centre[1]]), (225, 225, 225))
+    _line(frame, np.array([centre[0], 0]), np.array([centre[0], SIZE - 1]), (225, 225, 225))
+    path = _pixels(trail, half_width)
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        _line(frame, a, b, (150, 150, 150))
+    drone = path[-1]
+    _line(frame, drone + np.array([-SIZE, 0]), drone + np.array([SIZE, 0]), (230, 120, 120))
+    nose = drone + 14 * np.array([-math.sin(rel_heading), math.cos(rel_heading)])
+    _line(frame, drone, nose, (20, 60, 200))
+    _disc(frame, centre, 4, (30, 160, 60))
+    _disc(frame, drone, 4, (20, 60, 200))
+    return frame
