@@ -286,3 +286,32 @@ def test_the_learning_curve_draws_a_short_run_of_either_algorithm(tmp_path, colu
     (tmp_path / "train.csv").write_text(text)
     learning_curve(tmp_path / "curve.png", tmp_path / "train.csv")
     assert (tmp_path / "curve.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("select", ["worst", "violating"])
+def test_the_recorded_episodes_can_be_the_worst_or_the_violating_ones(select):
+    """PURSUIT breaks the constraint on spawn_ahead: the recording draws those episodes,
+    flown again, the very same episodes (their metrics equal the table's)."""
+    cfg = eval_config(
+        "episodes=12",
+        "batch_size=5",
+        "scenarios=[spawn_ahead]",
+        "controllers=[pursuit]",
+        "record.episodes=2",
+        f"record.select={select}",
+    )
+    rows, recorded = evaluate(cfg)
+    batch = recorded[("spawn_ahead", "pursuit")]
+    chosen = batch.traced_episodes()
+    by_episode = {r["episode"]: r for r in rows}
+    violating = [e for e, r in by_episode.items() if r["direction_violations"] > 0]
+    assert violating  # the premise: PURSUIT violates here
+    if select == "violating":
+        assert set(violating) <= set(chosen) and len(chosen) >= 2
+    else:
+        slowest = sorted(by_episode.values(), key=lambda r: (r["success"], r["approach_speed"]))
+        assert chosen == [r["episode"] for r in slowest[:2]]
+    for k, episode in enumerate(chosen):
+        for key in ("approach_speed", "direction_violations", "steps"):
+            assert batch.metrics[key][k].item() == by_episode[episode][key], (episode, key)
+    assert batch.traces["drone_pos"].shape[1] == len(chosen)

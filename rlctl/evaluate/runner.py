@@ -40,6 +40,12 @@ class EpisodeBatch:
     metrics: dict[str, torch.Tensor]
     traces: dict[str, torch.Tensor]
     lengths: torch.Tensor
+    episodes: torch.Tensor | None = None
+    """Episode indices of the R traced ones (None: 0..R-1)."""
+
+    def traced_episodes(self) -> list[int]:
+        n = len(self.lengths)
+        return list(range(n)) if self.episodes is None else self.episodes.tolist()
 
 
 def stable_seed(*parts) -> int:
@@ -112,45 +118,84 @@ def evaluate(
     """
     overrides = overrides or {}
     registry_names = [c for c in cfg.controllers if c not in overrides]
-    controllers = open_controllers(cfg, registry_names)
+    fly = _Flights(cfg, open_controllers(cfg, registry_names), overrides)
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
-    zone_is_rl = torch.tensor([z.controller == "rl" for z in cfg.supervisor.zones])
     pairs = [(s, c) for s in cfg.scenarios for c in cfg.controllers]
-    bounds: dict[tuple[str, int], torch.Tensor] = {}  # one per batch of episodes
     bar = tqdm(pairs, desc="eval", unit="run", disable=not cfg.progress)
+    first = cfg.record.select == "first"
     for scenario_name, controller in bar:
         bar.set_postfix_str(f"{scenario_name} / {controller}")
-        scenario = cfg.scenario[scenario_name]
+        mine = []
         for start in range(0, cfg.episodes, cfg.batch_size):
-            n = min(cfg.batch_size, cfg.episodes - start)
-            env = make_env(
-                cfg.env,
-                scenario,
-                num_envs=n,
-                seed=stable_seed(cfg.seed, scenario_name),
-                first_episode=start,
-            )
-            seed = stable_seed(cfg.seed, scenario_name, controller)
-            if controller in overrides:
-                policy = overrides[controller](scenario_name, seed)
-            else:
-                policy = controllers.make(controller, scenario, seed)
-            record = cfg.record.episodes if start == 0 else 0
-            batch = run_episodes(
-                env,
-                policy,
-                zigzag_threshold=cfg.zigzag_threshold,
-                record=record,
-                zone_is_rl=zone_is_rl if controller == "supervised" else None,
-                time_bound=bounds.get((scenario_name, start)),
-            )
-            bounds[(scenario_name, start)] = batch.metrics["time_bound"]
-            if start == 0:
+            episodes = torch.arange(start, min(start + cfg.batch_size, cfg.episodes))
+            record = cfg.record.episodes if start == 0 and first else 0
+            batch = fly(scenario_name, controller, episodes, record)
+            if record:
                 recorded[(scenario_name, controller)] = batch
-            for i in range(n):
+            for i, episode in enumerate(episodes.tolist()):
                 row = {"scenario": scenario_name, "controller": controller}
-                row.update(episode=start + i, seed=cfg.seed)
+                row.update(episode=episode, seed=cfg.seed)
                 row.update({k: batch.metrics[k][i].item() for k in METRIC_COLUMNS})
-                rows.append(row)
+                mine.append(row)
+        rows += mine
+        if not first and cfg.record.episodes > 0:  # fly the chosen ones again, recorded
+            chosen = torch.tensor(select_episodes(mine, cfg.record.select, cfg.record.episodes))
+            replay = fly(scenario_name, controller, chosen, len(chosen))
+            replay.episodes = chosen
+            recorded[(scenario_name, controller)] = replay
     return rows, recorded
+
+
+class _Flights:
+    """Flies a batch of chosen episodes of (scenario, controller), remembering each
+    batch's lower bounds on the time to join (they depend on the episodes only)."""
+
+    def __init__(self, cfg: EvalConfig, controllers: Controllers, overrides: dict):
+        self.cfg, self.controllers, self.overrides = cfg, controllers, overrides
+        self.zone_is_rl = torch.tensor([z.controller == "rl" for z in cfg.supervisor.zones])
+        self.bounds: dict[tuple, torch.Tensor] = {}
+
+    def __call__(self, scenario_name: str, controller: str, episodes: torch.Tensor, record: int):
+        cfg = self.cfg
+        scenario = cfg.scenario[scenario_name]
+        env = make_env(
+            cfg.env, scenario, num_envs=len(episodes), seed=stable_seed(cfg.seed, scenario_name)
+        )
+        env.base_env.rng.start_at(episodes)
+        seed = stable_seed(cfg.seed, scenario_name, controller)
+        if controller in self.overrides:
+            policy = self.overrides[controller](scenario_name, seed)
+        else:
+            policy = self.controllers.make(controller, scenario, seed)
+        key = (scenario_name, *episodes.tolist())
+        batch = run_episodes(
+            env,
+            policy,
+            zigzag_threshold=cfg.zigzag_threshold,
+            record=record,
+            zone_is_rl=self.zone_is_rl if controller == "supervised" else None,
+            time_bound=self.bounds.get(key),
+        )
+        self.bounds[key] = batch.metrics["time_bound"]
+        return batch
+
+
+MAX_VIOLATING_RECORDED = 100
+"""``record.select=violating`` draws at most this many violating episodes per run pair."""
+
+
+def select_episodes(rows: list[dict], select: str, k: int) -> list[int]:
+    """Episode indices to record among ``rows`` (one scenario x controller): see
+    ``RecordSpec.select``. Worst = not joined first, then the slowest approach."""
+    worst = sorted(rows, key=lambda r: (bool(r["success"]), r["approach_speed"], r["episode"]))
+    chosen = []
+    if select == "violating":
+        chosen = [r["episode"] for r in worst if r["direction_violations"] > 0]
+        chosen = chosen[:MAX_VIOLATING_RECORDED]
+    for r in worst:
+        if len(chosen) >= k:
+            break
+        if r["episode"] not in chosen:
+            chosen.append(r["episode"])
+    return chosen

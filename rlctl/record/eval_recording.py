@@ -113,9 +113,9 @@ def write_eval_recording(
     controllers = list(dict.fromkeys(controller for _, controller in recorded))
     colors = {c: CONTROLLER_COLORS[i % len(CONTROLLER_COLORS)] for i, c in enumerate(controllers)}
     paths = [
-        episode_path(scenario, controller, k)
+        episode_path(scenario, controller, episode)
         for (scenario, controller), batch in recorded.items()
-        for k in range(len(batch.lengths))
+        for episode in batch.traced_episodes()
     ]
     with open_recording(path, run_id, blueprint(paths)) as rec:
         if properties:
@@ -130,12 +130,13 @@ def write_eval_recording(
             zone_names = [f"{name} ({controller})" for name, controller, _ in zones]
             log_allocation_map(rec, zones)
         for (scenario, controller), batch in recorded.items():
-            for k, length in enumerate(batch.lengths.tolist()):
+            traced = zip(batch.traced_episodes(), batch.lengths.tolist(), strict=True)
+            for k, (episode, length) in enumerate(traced):
                 log_episode(
                     rec,
-                    episode_path(scenario, controller, k),
+                    episode_path(scenario, controller, episode),
                     Episode(batch.traces, k, int(length), dt),
                     color=colors[controller],
-                    label=f"{scenario}/{controller}/ep{k}",
+                    label=f"{scenario}/{controller}/ep{episode}",
                     zone_names=zone_names,
                 )

@@ -17,6 +17,8 @@ from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenari
 from rlctl.schema.supervisor import SupervisorSpec, validate_zone_map
 from rlctl.sim.scenario import ScenarioSpec
 
+RECORD_SELECTIONS = ("first", "worst", "violating")
+
 
 @dataclass
 class RecordSpec:
@@ -24,6 +26,10 @@ class RecordSpec:
 
     episodes: int = 2
     """Episodes per scenario x controller drawn in ``eval.rrd`` (0 = no recording)."""
+    select: str = "first"
+    """Which: ``first`` (episodes 0..k-1), ``worst`` (the k unjoined or slowest), or
+    ``violating`` (every episode that broke the constraint, up to 100, then the worst up to
+    k). Chosen episodes are flown again with recording on: the same episodes exactly."""
 
 
 @dataclass
@@ -72,4 +78,10 @@ def validate_eval(cfg: EvalConfig) -> None:
     require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
     require(cfg.batch_size >= 1, "batch_size", cfg.batch_size, ">= 1")
     require(cfg.record.episodes >= 0, "record.episodes", cfg.record.episodes, ">= 0")
+    require(
+        cfg.record.select in RECORD_SELECTIONS,
+        "record.select",
+        cfg.record.select,
+        "one of " + ", ".join(RECORD_SELECTIONS),
+    )
     require(cfg.zigzag_threshold >= 0, "zigzag_threshold", cfg.zigzag_threshold, ">= 0 degrees")

@@ -87,6 +87,13 @@ class EpisodeStream:
         self.seed = int(seed)
         self.next = torch.arange(self.num_envs, dtype=torch.int64) + self.first_episode
 
+    def start_at(self, episodes: torch.Tensor) -> None:
+        """Fly ``episodes`` ``[N]`` at the next reset: a replay of chosen episodes, each the
+        same as wherever it first ran, since a key depends on (seed, index) only."""
+        if episodes.shape != self.next.shape:
+            raise ValueError("one episode index per env of the batch")
+        self.next = episodes.to(torch.int64).clone()
+
     def draw(self, mask: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
         """Episode indices and keys ``[N]`` for a reset of ``mask`` (all when None).
 
