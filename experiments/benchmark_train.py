@@ -113,7 +113,9 @@ def update_rates(cfg: TrainConfig) -> dict[str, float]:
 def collect_rate(cfg: TrainConfig, actor, batches: int = 8) -> float:
     """Frames/s of the collector alone, after its first batch (worker start-up)."""
     total = (batches + 1) * cfg.collector.frames_per_batch
-    collector = make_collector(cfg, None, actor, total, 0, cfg.seed)
+    in_process = cfg.collector.workers == 1 and cfg.collector.backend == "local"
+    env = make_train_env(cfg) if in_process else None  # workers build their own
+    collector = make_collector(cfg, env, actor, total, 0, cfg.seed)
     it = iter(collector)
     next(it)
     start, frames = time.perf_counter(), 0

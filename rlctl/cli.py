@@ -29,7 +29,7 @@ from rlctl.certify import job as certify_job
 from rlctl.compare import job as compare_job
 from rlctl.evaluate.job import run_eval
 from rlctl.output.atomic import atomic_write_text
-from rlctl.output.provenance import provenance
+from rlctl.output.provenance import run_provenance
 from rlctl.policies.files import ArtifactError
 from rlctl.schema.checks import ConfigError
 from rlctl.schema.store import register_schemas
@@ -81,12 +81,22 @@ def _run_dir() -> Path:
     return run_dir
 
 
+def record_provenance(run_dir: Path) -> None:
+    """``provenance.json`` for a new run; a resumed one keeps it and adds
+    ``provenance.resume-<k>.json``, so the commit that started the run is never lost."""
+    name, k = "provenance.json", 0
+    while (run_dir / name).exists():
+        k += 1
+        name = f"provenance.resume-{k}.json"
+    atomic_write_text(run_dir / name, json.dumps(run_provenance(), indent=2) + "\n")
+
+
 def _job(body):
     """Run a job's ``body(run_dir)``. In a multirun a failure, a user error included, is
     recorded (``FAILED`` in its run directory) and the job returns NaN, so the other jobs
     run and keep their results; a single run fails normally (``user_errors`` reports)."""
     run_dir = _run_dir()
-    atomic_write_text(run_dir / "provenance.json", json.dumps(provenance(), indent=2) + "\n")
+    record_provenance(run_dir)
     try:
         result = body(run_dir)
     except Exception as err:

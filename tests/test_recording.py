@@ -288,30 +288,34 @@ def test_the_learning_curve_draws_a_short_run_of_either_algorithm(tmp_path, colu
     assert (tmp_path / "curve.png").stat().st_size > 10_000
 
 
-@pytest.mark.parametrize("select", ["worst", "violating"])
-def test_the_recorded_episodes_can_be_the_worst_or_the_violating_ones(select):
+@pytest.mark.parametrize(
+    ("controller", "select", "k"),
+    [("pursuit", "worst", 2), ("pursuit", "violating", 2), ("rl", "worst", 1)],
+)
+def test_the_recorded_episodes_can_be_the_worst_or_the_violating_ones(controller, select, k):
     """PURSUIT breaks the constraint on spawn_ahead: the recording draws those episodes,
-    flown again, the very same episodes (their metrics equal the table's)."""
+    flown again in their own batches, so the very same episodes bit for bit (the network's
+    CPU kernels round differently at another batch size: ``rl`` checks that)."""
     cfg = eval_config(
-        "episodes=12",
-        "batch_size=5",
+        "episodes=40",
+        "batch_size=16",
         "scenarios=[spawn_ahead]",
-        "controllers=[pursuit]",
-        "record.episodes=2",
+        f"controllers=[{controller}]",
+        f"record.episodes={k}",
         f"record.select={select}",
     )
     rows, recorded = evaluate(cfg)
-    batch = recorded[("spawn_ahead", "pursuit")]
+    batch = recorded[("spawn_ahead", controller)]
     chosen = batch.traced_episodes()
     by_episode = {r["episode"]: r for r in rows}
     violating = [e for e, r in by_episode.items() if r["direction_violations"] > 0]
-    assert violating  # the premise: PURSUIT violates here
     if select == "violating":
-        assert set(violating) <= set(chosen) and len(chosen) >= 2
+        assert violating and set(violating) <= set(chosen) and len(chosen) >= k
     else:
         slowest = sorted(by_episode.values(), key=lambda r: (r["success"], r["approach_speed"]))
-        assert chosen == [r["episode"] for r in slowest[:2]]
-    for k, episode in enumerate(chosen):
-        for key in ("approach_speed", "direction_violations", "steps"):
-            assert batch.metrics[key][k].item() == by_episode[episode][key], (episode, key)
-    assert batch.traces["drone_pos"].shape[1] == len(chosen)
+        assert set(chosen) == {r["episode"] for r in slowest[:k]}
+    for i, episode in enumerate(chosen):
+        for key in ("approach_speed", "direction_violations", "steps", "final_distance"):
+            assert batch.metrics[key][i].item() == by_episode[episode][key], (episode, key)
+        assert batch.traces["drone_pos"].shape[1] == len(chosen)
+        assert batch.lengths[i].item() == by_episode[episode]["steps"]

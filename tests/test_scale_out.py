@@ -33,13 +33,29 @@ def cluster(tmp_path_factory):
     (root / "token").write_text(secrets.token_hex(32))
     env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(root / "token")}
     port = _free_port()
-    head = [RAY, "start", "--head", f"--port={port}", "--num-cpus=2"]
+    head = [RAY, "start", "--head", f"--port={port}", "--num-cpus=2", "--block"]
     head += ["--include-dashboard=false", "--disable-usage-stats"]
-    subprocess.run(head, env=env, check=True, capture_output=True, timeout=120)
+    # --block keeps the head in this process group: ending the group stops this cluster
+    # only, where `ray stop` would stop every Ray cluster of the user on the machine
+    proc = subprocess.Popen(
+        head, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
     try:
+        deadline = time.time() + 120
+        while time.time() < deadline and proc.poll() is None:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.5)
+        assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
         yield f"127.0.0.1:{port}", env
     finally:
-        subprocess.run([RAY, "stop", "--force"], env=env, capture_output=True, timeout=120)
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
 
 
 def _rlctl(*args, env=None, check=True):

@@ -35,7 +35,11 @@ class DroneFormationVectorEnv(VectorEnv):
         env: dict | None = None,
         reward: dict | None = None,
         heading_only: bool = False,
+        render_mode: str | None = None,
     ):
+        if render_mode is not None:  # frames come from the single env (render_mode=...)
+            raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None")
+        self.render_mode = render_mode
         self.num_envs = num_envs
         self._env = make_core(scenario, env, reward, heading_only, num_envs=num_envs)
         self._td = None
@@ -45,7 +49,10 @@ class DroneFormationVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """(observations [N, 5], info); ``seed`` restarts the episode streams of that seed."""
+        """(observations [N, 5], info); ``seed`` restarts the episode streams of that seed
+        (a list of seeds: its first, since one seed numbers every env's episodes)."""
+        if isinstance(seed, list | tuple):
+            seed = seed[0]
         super().reset(seed=seed)
         if seed is None and self._td is None:
             seed = int(self.np_random.integers(2**63))  # as the single env: entropy-seeded
@@ -64,10 +71,10 @@ class DroneFormationVectorEnv(VectorEnv):
         last = stepped["next"]
         done = last["done"].reshape(-1).numpy()
         info = self._info(self._td)
-        if done.any():
+        if done.any():  # dense arrays (rows of the envs not done are unused), masked by done
             info["final_obs"] = self._obs(last)
             info["_final_obs"] = done
-            info["final_info"] = self._info(last)
+            info["final_info"] = self._info(last, done)
             info["_final_info"] = done
         return (
             self._obs(self._td),
@@ -81,7 +88,7 @@ class DroneFormationVectorEnv(VectorEnv):
     def _obs(td) -> np.ndarray:
         return np.clip(td["observation"].numpy(), -1.0, 1.0).astype(np.float32)
 
-    def _info(self, td) -> dict[str, Any]:
+    def _info(self, td, valid: np.ndarray | None = None) -> dict[str, Any]:
         info = {
             "distance": td["distance"].reshape(-1).numpy().astype(np.float64),
             "violation": td["violation"].reshape(-1).numpy(),
@@ -89,5 +96,5 @@ class DroneFormationVectorEnv(VectorEnv):
         for key in SAFEGUARD_FLAGS:
             if key in td:
                 info[key] = td[key].reshape(-1).numpy()
-        every = np.ones(self.num_envs, dtype=bool)
-        return {**info, **{f"_{k}": every for k in info}}
+        valid = np.ones(self.num_envs, dtype=bool) if valid is None else valid
+        return {**info, **{f"_{k}": valid for k in info}}

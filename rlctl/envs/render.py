@@ -15,6 +15,8 @@ import numpy as np
 
 SIZE = 256
 """Frame width and height (pixels)."""
+TRAIL = 400
+"""Steps of the trail drawn (the latest): a frame costs the same late in a long episode."""
 
 
 def _pixels(points: np.ndarray, half_width: float) -> np.ndarray:
@@ -39,6 +41,9 @@ def draw_frame(trail: np.ndarray, rel_heading: float) -> np.ndarray:
     """``trail`` [K, 2]: the drone minus its set position in the swarm frame (m), oldest
     first; ``rel_heading`` (rad) the drone's heading relative to the swarm's."""
     frame = np.full((SIZE, SIZE, 3), 255, dtype=np.uint8)
+    trail = trail[np.isfinite(trail).all(axis=1)][-TRAIL:]
+    if len(trail) == 0 or not math.isfinite(rel_heading):
+        return frame  # nothing finite to draw
     half_width = max(500.0, 1.15 * float(np.abs(trail).max()))
     centre = _pixels(np.zeros((1, 2)), half_width)[0]
     _line(frame, np.array([0, centre[1]]), np.array([SIZE - 1, centre[1]]), (225, 225, 225))

@@ -55,41 +55,50 @@ def stable_seed(*parts) -> int:
 
 @torch.no_grad()
 def run_episodes(
-    env, policy, *, zigzag_threshold: float, record: int = 0, zone_is_rl=None, time_bound=None
+    env,
+    policy,
+    *,
+    zigzag_threshold: float,
+    record: int | torch.Tensor = 0,
+    zone_is_rl=None,
+    time_bound=None,
 ) -> EpisodeBatch:
     """Run every episode of the batched ``env`` to its end (no auto-reset).
 
     ``zone_is_rl``: for the supervisor, which zones hand the step to DISCRETE RL.
     ``time_bound``: the episodes' lower bounds on the time to join, if already known (they
     depend on the episodes only, not on the controller); computed otherwise.
-    The traces of the first ``record`` episodes hold row t = the state at step t and what
-    the policy wrote there (safeguard flags, zone), plus ``zigzag``: a zigzag ends at row t.
+    The traces of the first ``record`` episodes (or of the batch positions ``record``
+    lists) hold row t = the state at step t and what the policy wrote there (safeguard
+    flags, zone), plus ``zigzag``: a zigzag ends at row t.
     """
     td = env.reset()
     base = env.base_env
     time_bound = base.join_time_bound() if time_bound is None else time_bound
     tracker = EpisodeTracker(td, base.limits.dt, zigzag_threshold)
     attribution = Attribution(td.batch_size[0], zone_is_rl)
-    record = min(record, td.batch_size[0])
+    n = td.batch_size[0]
+    idx = torch.arange(min(record, n)) if isinstance(record, int) else record
+    record = len(idx)
     frames, zigzags = [], [torch.zeros(record, dtype=torch.bool)]
     keys = TRACE_KEYS + SAFEGUARD_FLAGS + ["zone"]
     for _ in range(base.max_steps):
         td = policy(td)
         if record:
-            frames.append({k: td[k][:record].clone() for k in keys if k in td})
+            frames.append({k: td[k][idx].clone() for k in keys if k in td})
         attribution.update(tracker.active, td)
         td = env.step(td)
-        zigzags.append(tracker.update(td["next"], td.get("grid_clamped", None))[:record])
+        zigzags.append(tracker.update(td["next"], td.get("grid_clamped", None))[idx])
         if tracker.all_done:
             break
         td = td["next"]
     traces = {}
     if record:
-        last = {k: td["next"][k][:record] for k in TRACE_KEYS}
+        last = {k: td["next"][k][idx] for k in TRACE_KEYS}
         frames.append({**frames[-1], **last})
         traces = {k: torch.stack([f[k] for f in frames]) for k in frames[0]}
         traces["zigzag"] = torch.stack(zigzags)
-    lengths = tracker.steps[:record].clone()
+    lengths = tracker.steps[idx].clone()
     metrics = {**tracker.results(), **attribution.results(tracker.steps)}
     metrics.update(
         start_distance=tracker.d0.double(),
@@ -139,12 +148,37 @@ def evaluate(
                 row.update({k: batch.metrics[k][i].item() for k in METRIC_COLUMNS})
                 mine.append(row)
         rows += mine
-        if not first and cfg.record.episodes > 0:  # fly the chosen ones again, recorded
-            chosen = torch.tensor(select_episodes(mine, cfg.record.select, cfg.record.episodes))
-            replay = fly(scenario_name, controller, chosen, len(chosen))
-            replay.episodes = chosen
-            recorded[(scenario_name, controller)] = replay
+        if not first and cfg.record.episodes > 0:  # fly their batches again, recorded
+            chosen = select_episodes(mine, cfg.record.select, cfg.record.episodes)
+            recorded[(scenario_name, controller)] = _replay(
+                fly, cfg, scenario_name, controller, chosen
+            )
     return rows, recorded
+
+
+def _replay(fly, cfg: EvalConfig, scenario_name: str, controller: str, chosen: list[int]):
+    """The ``chosen`` episodes, traced: each batch that held one is flown again exactly as
+    before (same episodes, same batch: CPU kernels round differently at other batch sizes),
+    and the traces of the chosen columns are joined, padded to the longest."""
+    parts = []
+    for start in sorted({e // cfg.batch_size * cfg.batch_size for e in chosen}):
+        episodes = torch.arange(start, min(start + cfg.batch_size, cfg.episodes))
+        mine = torch.tensor([e - start for e in chosen if start <= e < start + cfg.batch_size])
+        batch = fly(scenario_name, controller, episodes, mine)
+        batch.metrics = {k: v[mine] for k, v in batch.metrics.items()}
+        batch.episodes = episodes[mine]
+        parts.append(batch)
+    steps = max(p.traces["zigzag"].shape[0] for p in parts)
+
+    def padded(t: torch.Tensor) -> torch.Tensor:  # repeat the last row (past each length)
+        return torch.cat((t, t[-1:].expand(steps - t.shape[0], *t.shape[1:])))
+
+    return EpisodeBatch(
+        metrics={k: torch.cat([p.metrics[k] for p in parts]) for k in parts[0].metrics},
+        traces={k: torch.cat([padded(p.traces[k]) for p in parts], 1) for k in parts[0].traces},
+        lengths=torch.cat([p.lengths for p in parts]),
+        episodes=torch.cat([p.episodes for p in parts]),
+    )
 
 
 class _Flights:
@@ -156,7 +190,7 @@ class _Flights:
         self.zone_is_rl = torch.tensor([z.controller == "rl" for z in cfg.supervisor.zones])
         self.bounds: dict[tuple, torch.Tensor] = {}
 
-    def __call__(self, scenario_name: str, controller: str, episodes: torch.Tensor, record: int):
+    def __call__(self, scenario_name: str, controller: str, episodes: torch.Tensor, record):
         cfg = self.cfg
         scenario = cfg.scenario[scenario_name]
         env = make_env(

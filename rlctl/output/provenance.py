@@ -15,8 +15,12 @@ PACKAGES = ("rlctl", "torch", "torchrl", "tensordict", "numpy", "hydra-core", "r
 """The packages whose versions decide the numbers (and the recordings)."""
 
 
+ROOT = Path(__file__).resolve().parents[2]
+"""The checkout rlctl runs from, when it runs from one (an editable install)."""
+
+
 def _git(*args: str) -> str | None:
-    root = Path(__file__).resolve().parents[2]
+    root = ROOT
     try:
         out = subprocess.run(
             ["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10
@@ -39,7 +43,9 @@ def provenance() -> dict:
 
     ``git_commit`` is None when rlctl does not run from a git checkout (an installed wheel).
     """
-    commit = _git("rev-parse", "HEAD")
+    top = _git("rev-parse", "--show-toplevel")  # rlctl's own checkout, not one it sits in
+    ours = top is not None and Path(top).resolve() == ROOT
+    commit = _git("rev-parse", "HEAD") if ours else None
     status = _git("status", "--porcelain", "--untracked-files=no") if commit else None
     return {
         "git_commit": commit,
@@ -48,5 +54,10 @@ def provenance() -> dict:
         "packages": {name: _version(name) for name in PACKAGES},
         "host": platform.node(),
         "platform": platform.platform(),
-        "argv": " ".join(sys.argv),
     }
+
+
+def run_provenance() -> dict:
+    """``provenance()`` plus the command line: for the run directory only, not for the
+    policy and grid files, which travel (an override may hold what should not)."""
+    return {**provenance(), "argv": " ".join(sys.argv)}

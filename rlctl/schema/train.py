@@ -105,8 +105,9 @@ class RaySpec:
     """``collector.ray``: where the Ray collectors run (``collector.backend=ray``)."""
 
     address: str | None = None
-    """``ray.init`` address: ``HOST:PORT`` or ``auto`` for a running cluster; None joins the
-    one ``RAY_ADDRESS`` names, else starts a private one on this machine."""
+    """``ray.init`` address: ``HOST:PORT`` or ``auto`` for a running cluster; None lets Ray
+    choose (``RAY_ADDRESS``, else the newest cluster started on this machine, else a new
+    private one)."""
     cpus_per_worker: float = 1.0
     """CPUs each collector actor reserves (its torch threads)."""
 

@@ -114,9 +114,12 @@ def connect_ray(spec: RaySpec) -> None:
 
 def _probe(address: str | None) -> None:
     """A ``HOST:PORT`` nothing listens on fails now: ``ray.init`` would retry for minutes."""
-    host, _, port = (address or "").rpartition(":")
-    if not host or not port.isdigit():
+    if not address or "://" in address:
         return  # None, "auto", "local", ray://...: Ray resolves those itself
+    host, _, port = address.rpartition(":")
+    host = host.strip("[]")  # [::1]:6379
+    if not host or not port.isdigit():
+        return
     try:
         socket.create_connection((host, int(port)), timeout=5).close()
     except OSError as err:

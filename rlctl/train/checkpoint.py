@@ -29,7 +29,7 @@ from rlctl.policies.files import (
     write_payload,
 )
 from rlctl.policies.learned import train_config_from_yaml
-from rlctl.schema.train import TrainConfig
+from rlctl.schema.train import RaySpec, TrainConfig
 
 KEEP = 2
 """Checkpoints kept on disk: the newest and the one before it."""
@@ -131,8 +131,12 @@ def load_checkpoint(path: Path) -> dict:
 
 
 def run_config_yaml(cfg: TrainConfig) -> str:
-    """What defines the run: the config without the way it was launched."""
-    return OmegaConf.to_yaml(OmegaConf.structured(replace(cfg, resume=None, progress=True)))
+    """What defines the run: the config without the way it was launched (the resume, the
+    progress bar, where the collectors run: Ray and processes give the same numbers)."""
+    where = replace(cfg.collector, backend="local", ray=RaySpec())
+    return OmegaConf.to_yaml(
+        OmegaConf.structured(replace(cfg, resume=None, progress=True, collector=where))
+    )
 
 
 def save_policy(path: Path, *, actor_state: dict, config_yaml: str, info: dict) -> None:
