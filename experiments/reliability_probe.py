@@ -276,7 +276,7 @@ PROBES = [
 
 FOOTER = """\
 Where each is kept fixed: `tests/test_files.py` (a crafted pickle at every load path,
-damaged grids and policies), `tests/test_user_errors.py` (86 bad-input cases over every
+damaged grids and policies), `tests/test_user_errors.py` (88 bad-input cases over every
 command, each asserting exit 2, one line and nothing written; locks; a damaged `latest`),
 `tests/test_train.py` (three SIGKILLs, bit for bit), `tests/test_random.py` (batch size),
 `tests/test_compare_inputs.py`. The guarantee's domain is derived in `docs/methods.md`
