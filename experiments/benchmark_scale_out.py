@@ -7,7 +7,7 @@ cluster), and the wall time of the same 2-job sweep through joblib and the Ray l
 Writes ``experiments/results/benchmark_scale_out.md``. On a 2-core machine no backend can
 gain: what this measures is each backend's overhead, the number a bigger machine divides.
 The cluster declares 4 logical CPUs so that 4 actors of 1 CPU each can be placed (as 4
-processes share the 2 cores). Not yet run to completion (see issue L).
+processes share the 2 cores).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import os
 import platform
 import secrets
 import socket
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -58,20 +59,27 @@ def start_cluster(tmp: Path) -> tuple[str, dict]:
     return f"127.0.0.1:{port}", env
 
 
-def collection_rates(address: str) -> list[tuple[str, float]]:
-    """Frames/s after each collector's first batch (worker start-up excluded)."""
+REPEATS = 3
+
+
+def collection_rates(address: str) -> list[tuple[str, list[float]]]:
+    """Frames/s after each collector's first batch (worker start-up excluded), ``REPEATS``
+    times each, the collectors taking turns so that a slow spell hits them all alike."""
     base = train_config(
         f"collector.num_envs={NUM_ENVS}", f"collector.frames_per_batch={FRAMES_PER_BATCH}"
     )
     actor = make_actor(base)
-    rows = [("in-process", collect_rate(base, actor))]
+    configs = [("in-process", base)]
     for backend, workers in (("local", 2), ("local", 4), ("ray", 1), ("ray", 2), ("ray", 4)):
         collector = replace(base.collector, workers=workers, backend=backend)
         collector.ray.address = address
-        cfg = replace(base, collector=collector)
         label = f"{'processes' if backend == 'local' else 'Ray actors'} x {workers}"
-        rows.append((label, collect_rate(cfg, actor)))
-    return rows
+        configs.append((label, replace(base, collector=collector)))
+    rates: dict[str, list[float]] = {label: [] for label, _ in configs}
+    for _ in range(REPEATS):
+        for label, cfg in configs:
+            rates[label].append(collect_rate(cfg, actor))
+    return list(rates.items())
 
 
 def sweep_times(address: str, env: dict, tmp: Path) -> list[tuple[str, float]]:
@@ -116,11 +124,14 @@ def main() -> None:
         f"{FRAMES_PER_BATCH} frames per batch, the heading-only SAC actor, frames/s after "
         "the first batch.",
         "",
-        "| collector | frames/s | vs in-process |",
-        "|---|---|---|",
+        f"| collector | frames/s (median of {REPEATS}) | min - max | vs in-process |",
+        "|---|---|---|---|",
     ]
-    first = rates[0][1]
-    lines += [f"| {name} | {rate:,.0f} | {rate / first:.2f} |" for name, rate in rates]
+    first = statistics.median(rates[0][1])
+    for name, runs in rates:
+        mid = statistics.median(runs)
+        spread = f"{min(runs):,.0f} - {max(runs):,.0f}"
+        lines.append(f"| {name} | {mid:,.0f} | {spread} | {mid / first:.2f} |")
     lines += [
         "",
         "Sweep of 2 tiny trainings (`tests/conftest.py` TINY_TRAIN, seeds 0 and 1), wall time "

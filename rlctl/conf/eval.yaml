@@ -15,6 +15,7 @@ controllers: [rl, proportional, proportional+safeguards, proportional_paper, pur
 # rl: the shipped heading-only policy (experiments/results/sac_heading_safeguards/README.md
 # gives the command that trained it); policy=PATH evaluates another.
 policy: experiments/policies/sac_heading_safeguards.pt
+device: cpu  # cpu | cuda[:N] | auto: where the episodes are simulated
 
 hydra:
   job:

@@ -19,6 +19,8 @@ defaults:
   - optional experiment: null
   - optional hparams_search: null
 
+device: cpu  # cpu | cuda[:N] | auto: envs, networks, losses and replay buffer
+
 hydra:
   job:
     name: train

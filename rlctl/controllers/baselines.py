@@ -28,20 +28,21 @@ def straight_swarm_inputs(rel_pos: torch.Tensor, rel_heading: torch.Tensor, swar
     """Every controller input for situations (``rel_pos [..., 2]``, ``rel_heading [...]``) in
     a straight swarm, the drone at swarm speed: how analysis and certification query a
     controller. Each situation is its own "episode", so random controllers stay defined."""
-    shape = rel_heading.shape
-    set_velocity = torch.zeros(*shape, 2)
+    shape, dev = rel_heading.shape, rel_heading.device
+    set_velocity = torch.zeros(*shape, 2, device=dev)
     set_velocity[..., 0] = swarm_speed
     return TensorDict(
         {
             "rel_pos": rel_pos.float(),
             "rel_heading": rel_heading.float(),
-            "speed": torch.full(shape, swarm_speed),
+            "speed": torch.full(shape, swarm_speed, device=dev),
             "set_velocity": set_velocity,
-            "swarm_rate": torch.zeros(shape),
-            "episode": torch.arange(rel_heading.numel()).reshape(shape),
-            "step_count": torch.zeros(*shape, 1, dtype=torch.int64),
+            "swarm_rate": torch.zeros(shape, device=dev),
+            "episode": torch.arange(rel_heading.numel(), device=dev).reshape(shape),
+            "step_count": torch.zeros(*shape, 1, dtype=torch.int64, device=dev),
         },
         batch_size=shape,
+        device=dev,
     )
 
 

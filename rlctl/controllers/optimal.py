@@ -52,7 +52,7 @@ class Optimal(nn.Module):
         psi = torch.where(u[..., 2:4] < 0.25, torch.sign(psi) * cone, psi)  # edges often
         speed = torch.where(u[..., 2:4] < 0.5, lim.v_min, lim.v_max)
         switch = (u[..., 4] * h).long()[..., None]
-        first = torch.arange(h)[None, None, :] < switch
+        first = torch.arange(h, device=keys.device)[None, None, :] < switch
         heading = torch.where(first, psi[..., :1], psi[..., 1:2])
         return heading, torch.where(first, speed[..., :1], speed[..., 1:2])
 
@@ -75,7 +75,7 @@ class Optimal(nn.Module):
         to_go = h + end_gap / math.hypot(lim.swarm_speed, lim.v_max)  # lower bound
         cost = torch.where(cost.isinf(), to_go, cost)
         best = cost.argmin(dim=1)
-        rows = torch.arange(n)
+        rows = torch.arange(n, device=rel_pos.device)
         self.previous = (headings[rows, best], speeds[rows, best])
         return normalize_command(headings[rows, best, 0], speeds[rows, best, 0], lim)
 
@@ -94,12 +94,12 @@ class Optimal(nn.Module):
         psi = rel_heading[:, None].expand(n, k).clone()
         v = speed[:, None].expand(n, k).clone()
         rate = rate[:, None].expand(n, k)
-        swarm = torch.zeros(n, k)
-        sp_x, sp_y = torch.zeros(n, k), torch.zeros(n, k)
+        swarm = torch.zeros_like(x)
+        sp_x, sp_y = torch.zeros_like(x), torch.zeros_like(x)
         sp_dir = torch.atan2(set_velocity[:, 1], set_velocity[:, 0])[:, None].expand(n, k)
         sp_speed = set_velocity.norm(dim=-1)[:, None].expand(n, k)
-        cost = torch.full((n, k), math.inf)
-        broke = torch.zeros(n, k, dtype=torch.bool)
+        cost = torch.full_like(x, math.inf)
+        broke = torch.zeros_like(x, dtype=torch.bool)
         for t in range(h):
             c, s = torch.cos(swarm[:, -1]), torch.sin(swarm[:, -1])
             gx, gy = x[:, -1] - sp_x[:, -1], y[:, -1] - sp_y[:, -1]

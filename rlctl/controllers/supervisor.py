@@ -46,7 +46,7 @@ def zone_index(spec: SupervisorSpec, rel_pos: torch.Tensor) -> torch.Tensor:
     bearing = torch.rad2deg(torch.atan2(rel_pos[..., 1], rel_pos[..., 0]))
     bearing = torch.where(bearing >= 180.0, bearing - 360.0, bearing)
     distance = rel_pos.norm(dim=-1)
-    index = torch.full(bearing.shape, -1, dtype=torch.int64)
+    index = torch.full(bearing.shape, -1, dtype=torch.int64, device=bearing.device)
     for i, zone in enumerate(spec.zones):
         b0, b1, d0, d1 = zone_bounds(zone)
         inside = (bearing >= b0) & (bearing < b1) & (distance >= d0) & (distance < d1)
@@ -76,7 +76,8 @@ class Allocate(nn.Module):
             out = module(*inputs)
             if name == "rl":
                 out, clamped = out
-            uses = torch.tensor([c == name for c in self.zone_controller])[zone.clamp_min(0)]
+            uses = [c == name for c in self.zone_controller]
+            uses = torch.tensor(uses, device=zone.device)[zone.clamp_min(0)]
             action = torch.where(uses[..., None], out, action)
         action = torch.where(clamped[..., None], prop, action)
         return action, zone, clamped

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import torch
 from torchrl.envs import ActionScaling, Compose, TransformedEnv
 
 from rlctl.envs.formation import DroneFormationEnv
@@ -27,6 +28,7 @@ def make_env(
     safeguards: SafeguardSpec | None = None,
     control: ControlSpec | None = None,
     heading_only: bool = False,
+    device: torch.device | str = "cpu",
 ) -> TransformedEnv:
     """The env every policy sees: observation in [-1, 1]^5, action in [-1, 1]^2 (or ^1).
 
@@ -34,6 +36,7 @@ def make_env(
     is the same whatever the batch it runs in (``rlctl.sim.random``).
     ``safeguards`` puts the safeguards on the action path (the trained heading-only variant);
     ``heading_only`` exposes a heading action, the speed then comes from the speed safeguard.
+    ``device``: where the simulation's tensors live (the transforms follow them).
     """
     limits = env.limits()
     reward = reward or RewardSpec()
@@ -43,6 +46,7 @@ def make_env(
         num_envs,
         env.max_steps,
         seed,
+        device=device,
         compile_step=env.compile,
         first_episode=first_episode,
     )

@@ -65,7 +65,7 @@ class DroneFormationEnv(EnvBase):
         self.limits = limits
         self.scenario = scenario
         self.max_steps = scenario.max_steps or max_steps
-        self.rng = EpisodeStream(num_envs, first_episode)
+        self.rng = EpisodeStream(num_envs, first_episode, self.device)
         self._make_specs()
         self._state: dict[str, torch.Tensor] = {}
         self._plan = None
@@ -74,26 +74,26 @@ class DroneFormationEnv(EnvBase):
 
     # --- specs ----------------------------------------------------------------------
     def _make_specs(self) -> None:
-        n = self.batch_size
+        n, dev = self.batch_size, self.device
         low, high = command_bounds(self.limits)
         self.action_spec = Bounded(
             low=torch.tensor(low).expand(*n, 2),
             high=torch.tensor(high).expand(*n, 2),
             shape=(*n, 2),
-        )
+        ).to(dev)
         obs = {k: Unbounded(shape=(*n, 2)) for k in _VECTORS}
         obs.update({k: Unbounded(shape=n) for k in _SCALARS + _DIAGNOSTICS})
         obs["violation"] = Binary(n=1, shape=(*n, 1), dtype=torch.bool)
         obs["step_count"] = Unbounded(shape=(*n, 1), dtype=torch.int64)
         obs["episode"] = Unbounded(shape=n, dtype=torch.int64)
-        self.observation_spec = Composite(obs, shape=n)
-        self.reward_spec = Unbounded(shape=(*n, 1))
+        self.observation_spec = Composite(obs, shape=n).to(dev)
+        self.reward_spec = Unbounded(shape=(*n, 1)).to(dev)
         self.done_spec = Composite(
             done=Binary(n=1, shape=(*n, 1), dtype=torch.bool),
             terminated=Binary(n=1, shape=(*n, 1), dtype=torch.bool),
             truncated=Binary(n=1, shape=(*n, 1), dtype=torch.bool),
             shape=n,
-        )
+        ).to(dev)
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng.manual_seed(int(seed) if seed is not None else 0)
@@ -107,7 +107,7 @@ class DroneFormationEnv(EnvBase):
         episode, keys = self.rng.draw(mask)
         init = sample_initial_state(self.scenario, self.limits, keys)
         plan = sample_plan(self.scenario.swarm, keys, self.limits.swarm_speed)
-        zeros = torch.zeros(n)
+        zeros = torch.zeros(n, device=self.device)
         # Structure of arrays: every entry is a contiguous [N] tensor, so the compiled step
         # runs one vectorized loop over the drones.
         fresh = {
@@ -121,7 +121,7 @@ class DroneFormationEnv(EnvBase):
             "swarm_y": zeros,
             "swarm_heading": init.swarm_heading,
             "time": zeros,
-            "step_count": torch.zeros(n, dtype=torch.int64),
+            "step_count": torch.zeros(n, dtype=torch.int64, device=self.device),
             "episode": episode,
         }
         if mask is None or not self._state:
@@ -129,10 +129,9 @@ class DroneFormationEnv(EnvBase):
         else:
             self._state = {k: torch.where(mask, v, self._state[k]) for k, v in fresh.items()}
             self._plan = concat_plans(self._plan, plan, mask)
-        out = self._observe(torch.zeros(n, dtype=torch.bool), zeros, zeros)
-        out.update(
-            {k: torch.zeros(n, 1, dtype=torch.bool) for k in ("done", "terminated", "truncated")}
-        )
+        out = self._observe(torch.zeros_like(zeros, dtype=torch.bool), zeros, zeros)
+        for key in ("done", "terminated", "truncated"):
+            out[key] = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         return out
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -147,15 +146,15 @@ class DroneFormationEnv(EnvBase):
             (sc.end_distance, tolerance, sc.max_distance, self.max_steps),
         )
         # fresh kernel outputs of the right shapes: skip the per-entry validation
-        return TensorDict._new_unsafe(out, batch_size=self.batch_size)
+        return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
 
     def runtime_state(self) -> dict:
-        """The episodes in flight as plain tensors: with the collector's carrier, what a
+        """The episodes in flight as plain CPU tensors: with the collector's carrier, what a
         checkpoint needs so that a resumed run steps on exactly where it stopped."""
         return {
-            "state": {k: v.clone() for k, v in self._state.items()},
-            "seg_end": self._plan.seg_end.clone(),
-            "seg_rate": self._plan.seg_rate.clone(),
+            "state": {k: v.cpu().clone() for k, v in self._state.items()},
+            "seg_end": self._plan.seg_end.cpu().clone(),
+            "seg_rate": self._plan.seg_rate.cpu().clone(),
             "episode_stream": self.rng.get_state(),
         }
 
@@ -164,8 +163,9 @@ class DroneFormationEnv(EnvBase):
         n = self.batch_size[0]
         if set(saved["state"]) != set(self._state) or saved["seg_end"].shape[-1] != n:
             raise ValueError("runtime state of another env batch")
-        self._state = {k: v.clone() for k, v in saved["state"].items()}
-        self._plan = SwarmPlan(saved["seg_end"].clone(), saved["seg_rate"].clone())
+        dev = self.device
+        self._state = {k: v.to(dev).clone() for k, v in saved["state"].items()}
+        self._plan = SwarmPlan(saved["seg_end"].to(dev).clone(), saved["seg_rate"].to(dev).clone())
         self.rng.set_state(saved["episode_stream"])
 
     def join_time_bound(self) -> torch.Tensor:
@@ -189,7 +189,7 @@ class DroneFormationEnv(EnvBase):
     def _observe(self, violation, accel, turn_rate) -> TensorDict:
         out = observe(self._state, self._plan.turn_rate(self._state["time"]), self.limits)
         out.update(violation=violation.unsqueeze(-1), accel=accel, turn_rate=turn_rate)
-        return TensorDict(out, batch_size=self.batch_size)
+        return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
 
 def _pair(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

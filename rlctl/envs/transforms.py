@@ -45,7 +45,8 @@ class FormationObservation(Transform):
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         """Declare ``out_key``: the observation in [-1, 1], ``OBSERVATION_SIZE`` values."""
         shape = (*observation_spec.shape, OBSERVATION_SIZE)
-        observation_spec[self.out_keys[0]] = Bounded(low=-1.0, high=1.0, shape=shape)
+        dev = observation_spec.device
+        observation_spec[self.out_keys[0]] = Bounded(low=-1.0, high=1.0, shape=shape, device=dev)
         return observation_spec
 
 
@@ -101,7 +102,9 @@ class HeadingOnlyAction(Transform):
         """The action the policy sees: [-1, 1]^1, the heading only."""
         leaf = action_spec["action"]
         shape = (*leaf.shape[:-1], 1)
-        action_spec["action"] = Bounded(low=-1.0, high=1.0, shape=shape, dtype=leaf.dtype)
+        action_spec["action"] = Bounded(
+            low=-1.0, high=1.0, shape=shape, dtype=leaf.dtype, device=leaf.device
+        )
         return action_spec
 
 
@@ -140,7 +143,9 @@ class SafeguardTransform(Transform):
         return next_tensordict
 
     def _reset(self, tensordict, tensordict_reset):
-        no = torch.zeros(tensordict_reset.batch_size, dtype=torch.bool)
+        no = torch.zeros(
+            tensordict_reset.batch_size, dtype=torch.bool, device=tensordict_reset.device
+        )
         for key in SAFEGUARD_FLAGS:
             tensordict_reset.set(key, no)
         return tensordict_reset
@@ -148,5 +153,7 @@ class SafeguardTransform(Transform):
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         """Declare the ``SAFEGUARD_FLAGS``: one bool per env and step."""
         for key in SAFEGUARD_FLAGS:
-            observation_spec[key] = Unbounded(shape=observation_spec.shape, dtype=torch.bool)
+            observation_spec[key] = Unbounded(
+                shape=observation_spec.shape, dtype=torch.bool, device=observation_spec.device
+            )
         return observation_spec

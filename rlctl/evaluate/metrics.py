@@ -48,15 +48,13 @@ class EpisodeTracker:
         self.dt = dt
         self.threshold = math.radians(zigzag_threshold_deg)
         self.d0 = reset_td["distance"].clone()
-        n = self.d0.shape[0]
-        self.active = torch.ones(n, dtype=torch.bool)
-        self.steps = torch.zeros(n, dtype=torch.int64)
-        self.violations = torch.zeros(n, dtype=torch.int64)
-        self.zigzags = torch.zeros(n, dtype=torch.int64)
-        self.out_of_grid = torch.zeros(n, dtype=torch.int64)
-        self.success = torch.zeros(n, dtype=torch.bool)
+        count = torch.zeros_like(self.d0, dtype=torch.int64)
+        self.active = torch.ones_like(count, dtype=torch.bool)
+        self.steps, self.violations = count.clone(), count.clone()
+        self.zigzags, self.out_of_grid = count.clone(), count.clone()
+        self.success = torch.zeros_like(self.active)
         self.final_distance = self.d0.clone()
-        self.side = self._side(reset_td["rel_heading"], torch.zeros(n))
+        self.side = self._side(reset_td["rel_heading"], torch.zeros_like(self.d0))
 
     def _side(self, rel_heading, previous):
         side = torch.where(rel_heading > self.threshold, 1.0, previous)
@@ -116,10 +114,10 @@ class Attribution:
 
     RULES = ("direction", "convergence", "speed")
 
-    def __init__(self, n: int, zone_is_rl: torch.Tensor | None = None):
-        self.zone_is_rl = zone_is_rl
-        self.counts = {k: torch.zeros(n, dtype=torch.int64) for k in ("own", *self.RULES)}
-        self.counts["rl_zone"] = torch.zeros(n, dtype=torch.int64)
+    def __init__(self, n: int, zone_is_rl: torch.Tensor | None = None, device=None):
+        self.zone_is_rl = None if zone_is_rl is None else zone_is_rl.to(device)
+        names = ("own", *self.RULES, "rl_zone")
+        self.counts = {k: torch.zeros(n, dtype=torch.int64, device=device) for k in names}
 
     def update(self, active: torch.Tensor, td) -> None:
         """``active``: the episodes this step counts for; ``td``: the policy's output."""

@@ -13,6 +13,7 @@ from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
 from rlctl.evaluate.metrics import METRIC_COLUMNS, Attribution, EpisodeTracker
 from rlctl.policies.registry import ControllerContext, Controllers
+from rlctl.schema.device import resolve_device
 from rlctl.schema.env import validate_scenarios
 from rlctl.schema.eval import EvalConfig
 
@@ -76,11 +77,11 @@ def run_episodes(
     base = env.base_env
     time_bound = base.join_time_bound() if time_bound is None else time_bound
     tracker = EpisodeTracker(td, base.limits.dt, zigzag_threshold)
-    attribution = Attribution(td.batch_size[0], zone_is_rl)
-    n = td.batch_size[0]
-    idx = torch.arange(min(record, n)) if isinstance(record, int) else record
+    n, dev = td.batch_size[0], td.device
+    attribution = Attribution(n, zone_is_rl, dev)
+    idx = torch.arange(min(record, n), device=dev) if isinstance(record, int) else record.to(dev)
     record = len(idx)
-    frames, zigzags = [], [torch.zeros(record, dtype=torch.bool)]
+    frames, zigzags = [], [torch.zeros(record, dtype=torch.bool, device=dev)]
     keys = TRACE_KEYS + SAFEGUARD_FLAGS + ["zone"]
     for _ in range(base.max_steps):
         td = policy(td)
@@ -105,7 +106,9 @@ def run_episodes(
         time_bound=time_bound.double(),
         turns_seen=base.turns_seen(tracker.steps),
     )
-    return EpisodeBatch(metrics, traces, lengths)
+    # the tables and recordings read these element by element: one copy to the host
+    on_cpu = {k: v.cpu() for k, v in metrics.items()}
+    return EpisodeBatch(on_cpu, {k: v.cpu() for k, v in traces.items()}, lengths.cpu())
 
 
 def open_controllers(cfg: EvalConfig, names: list[str]) -> Controllers:
@@ -189,19 +192,24 @@ class _Flights:
         self.cfg, self.controllers, self.overrides = cfg, controllers, overrides
         self.zone_is_rl = torch.tensor([z.controller == "rl" for z in cfg.supervisor.zones])
         self.bounds: dict[tuple, torch.Tensor] = {}
+        self.device = resolve_device(cfg.device)
 
     def __call__(self, scenario_name: str, controller: str, episodes: torch.Tensor, record):
         cfg = self.cfg
         scenario = cfg.scenario[scenario_name]
         env = make_env(
-            cfg.env, scenario, num_envs=len(episodes), seed=stable_seed(cfg.seed, scenario_name)
+            cfg.env,
+            scenario,
+            num_envs=len(episodes),
+            seed=stable_seed(cfg.seed, scenario_name),
+            device=self.device,
         )
         env.base_env.rng.start_at(episodes)
         seed = stable_seed(cfg.seed, scenario_name, controller)
         if controller in self.overrides:
             policy = self.overrides[controller](scenario_name, seed)
         else:
-            policy = self.controllers.make(controller, scenario, seed)
+            policy = self.controllers.make(controller, scenario, seed).to(self.device)
         key = (scenario_name, *episodes.tolist())
         batch = run_episodes(
             env,

@@ -13,6 +13,7 @@ from rlctl.schema.control import (
     validate_optimal,
     validate_safeguards,
 )
+from rlctl.schema.device import validate_device
 from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenarios
 from rlctl.schema.supervisor import SupervisorSpec, validate_zone_map
 from rlctl.sim.scenario import ScenarioSpec
@@ -60,6 +61,8 @@ class EvalConfig:
     """Allocation map of the ``supervised`` controller (group ``supervisor``)."""
     optimal: OptimalSpec = field(default_factory=OptimalSpec)
     """Sampling-MPC settings of the ``optimal`` reference."""
+    device: str = "cpu"
+    """Where the episodes are simulated and the controllers run: cpu, cuda[:N] or auto."""
 
 
 def validate_eval(cfg: EvalConfig) -> None:
@@ -75,6 +78,7 @@ def validate_eval(cfg: EvalConfig) -> None:
     validate_scenarios(cfg.scenario, cfg.scenarios, cfg.env, cfg.control)
     validate_zone_map(cfg.supervisor)
     validate_optimal(cfg.optimal)
+    validate_device(cfg.device)
     require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
     require(cfg.batch_size >= 1, "batch_size", cfg.batch_size, ">= 1")
     require(cfg.record.episodes >= 0, "record.episodes", cfg.record.episodes, ">= 0")

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from rlctl.schema.checks import check_known_and_finite, require
 from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control, validate_safeguards
+from rlctl.schema.device import validate_device
 from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenarios
 from rlctl.schema.eval import EvalConfig, RecordSpec
 from rlctl.sim.scenario import ScenarioSpec
@@ -201,6 +202,9 @@ class TrainConfig:
     """A run directory to continue."""
     progress: bool = True
     zigzag_threshold: float = 5.0
+    device: str = "cpu"
+    """Where the envs, the networks, the losses and the replay buffer live: cpu, cuda[:N]
+    or auto (``rlctl.schema.device``); collector workers build their envs there too."""
 
 
 def validate_train(cfg: TrainConfig) -> None:
@@ -250,6 +254,7 @@ def validate_train(cfg: TrainConfig) -> None:
         ", ".join(LOGGER_BACKENDS),
     )
     require(cfg.checkpoint_interval >= 1, "checkpoint_interval", cfg.checkpoint_interval, ">= 1")
+    validate_device(cfg.device)
 
 
 def _validate_collector(c: CollectorSpec) -> None:
@@ -309,4 +314,5 @@ def eval_config_for(
         zigzag_threshold=cfg.zigzag_threshold,
         record=RecordSpec(episodes=record),
         progress=False,
+        device=cfg.device,
     )

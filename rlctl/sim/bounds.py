@@ -65,13 +65,14 @@ def join_time_lower_bound(
     sx, sy, sh, time = state["swarm_x"], state["swarm_y"], state["swarm_heading"], state["time"]
     ox, oy = state["off_x"], state["off_y"]
     # directions in the initial swarm frame: along and across the swarm are among them
-    grid = torch.arange(DIRECTIONS, dtype=torch.float64) * (2 * math.pi / DIRECTIONS)
+    f64 = {"dtype": torch.float64, "device": x0.device}
+    grid = torch.arange(DIRECTIONS, **f64) * (2 * math.pi / DIRECTIONS)
     theta = sh.double()[:, None] + grid
     ux, uy = torch.cos(theta), torch.sin(theta)
     n = x0.shape[0]
-    support = torch.zeros(n, DIRECTIONS, dtype=torch.float64)
-    bound = torch.full((n,), math.inf, dtype=torch.float64)
-    open_ = torch.ones(n, dtype=torch.bool)
+    support = torch.zeros(n, DIRECTIONS, **f64)
+    bound = torch.full((n,), math.inf, **f64)
+    open_ = torch.ones(n, dtype=torch.bool, device=x0.device)
     reach = torch.maximum(x0.abs(), y0.abs())
     for k in range(1, max_steps + 1):
         rate = turn_rate(seg_end, seg_rate, time)

@@ -205,8 +205,9 @@ def closing_speed_bound(bearing: torch.Tensor, limits: FlightLimits) -> torch.Te
     hence weaving). Evaluated by a dense search over the admissible velocities, so it holds
     for any parameters.
     """
-    speeds = torch.linspace(limits.v_min, limits.v_max, 33, dtype=bearing.dtype)
-    psis = torch.linspace(-math.pi / 2, math.pi / 2, 181, dtype=bearing.dtype)
+    like = {"dtype": bearing.dtype, "device": bearing.device}
+    speeds = torch.linspace(limits.v_min, limits.v_max, 33, **like)
+    psis = torch.linspace(-math.pi / 2, math.pi / 2, 181, **like)
     v, psi = torch.meshgrid(speeds, psis, indexing="ij")
     wx = (v * torch.cos(psi) - limits.swarm_speed).reshape(-1)
     wy = (v * torch.sin(psi)).reshape(-1)

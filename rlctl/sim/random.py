@@ -43,7 +43,7 @@ def episode_keys(seed: int, episodes: torch.Tensor) -> torch.Tensor:
 def uniform(keys: torch.Tensor, name: str, count: int | None = None) -> torch.Tensor:
     """Uniform [0, 1) float32 draws ``[N]`` (or ``[N, count]``) named ``name``."""
     n = 1 if count is None else count
-    index = torch.arange(n, dtype=torch.int64) + (_name_code(name) << 20)
+    index = torch.arange(n, dtype=torch.int64, device=keys.device) + (_name_code(name) << 20)
     bits = mix(mix(keys.unsqueeze(-1) ^ index))
     u = (_shift_right(bits, 40).to(torch.float32)) * (1.0 / (1 << 24))  # 24 bits: exact
     return u[:, 0] if count is None else u
@@ -77,22 +77,25 @@ class EpisodeStream:
     ``get_state``/``set_state`` make it a drop-in for a generator in checkpoints.
     """
 
-    def __init__(self, num_envs: int, first_episode: int = 0):
+    def __init__(self, num_envs: int, first_episode: int = 0, device: torch.device | str = "cpu"):
         self.num_envs = num_envs
         self.first_episode = first_episode
+        self.device = torch.device(device)
         self.manual_seed(0)
 
     def manual_seed(self, seed: int) -> None:
         """Restart at the first episode under ``seed``."""
         self.seed = int(seed)
-        self.next = torch.arange(self.num_envs, dtype=torch.int64) + self.first_episode
+        self.next = (
+            torch.arange(self.num_envs, dtype=torch.int64, device=self.device) + self.first_episode
+        )
 
     def start_at(self, episodes: torch.Tensor) -> None:
         """Fly ``episodes`` ``[N]`` at the next reset: a replay of chosen episodes, each the
         same as wherever it first ran, since a key depends on (seed, index) only."""
         if episodes.shape != self.next.shape:
             raise ValueError("one episode index per env of the batch")
-        self.next = episodes.to(torch.int64).clone()
+        self.next = episodes.to(self.device, torch.int64).clone()
 
     def draw(self, mask: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
         """Episode indices and keys ``[N]`` for a reset of ``mask`` (all when None).
@@ -105,10 +108,12 @@ class EpisodeStream:
         return episodes, episode_keys(self.seed, episodes)
 
     def get_state(self) -> torch.Tensor:
-        return torch.cat((torch.tensor([self.seed, self.first_episode]), self.next))
+        """On the CPU whatever the device: a checkpoint resumes on any machine."""
+        head = torch.tensor([self.seed, self.first_episode], device="cpu")
+        return torch.cat((head, self.next.cpu()))
 
     def set_state(self, state: torch.Tensor) -> None:
         if state.dtype != torch.int64 or state.numel() != self.num_envs + 2:
             raise ValueError("episode stream state of another env batch")
         self.seed, self.first_episode = int(state[0]), int(state[1])
-        self.next = state[2:].clone()
+        self.next = state[2:].to(self.device).clone()

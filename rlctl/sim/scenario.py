@@ -94,9 +94,9 @@ MAX_SPAWN_DRAWS = 1000
 
 def _spawn_offset(spec: ScenarioSpec, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(along, |lateral|) uniform in the spawn box outside the end disc (rejection)."""
-    along = torch.empty(keys.shape)
-    lateral = torch.empty(keys.shape)
-    todo = torch.ones(keys.shape, dtype=torch.bool)
+    along = torch.empty(keys.shape, device=keys.device)
+    lateral = torch.empty(keys.shape, device=keys.device)
+    todo = torch.ones(keys.shape, dtype=torch.bool, device=keys.device)
     for attempt in range(MAX_SPAWN_DRAWS):
         k = keys[todo]
         a = uniform_range(k, f"along/{attempt}", *spec.along)

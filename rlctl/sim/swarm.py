@@ -78,7 +78,7 @@ def sample_plan(spec: SwarmSpec, keys: torch.Tensor, swarm_speed: float) -> Swar
         radius = uniform_range(keys, "turn_radius", *spec.turn_radius, max_turns)
         angle = torch.deg2rad(uniform_range(keys, "turn_angle", *spec.turn_angle, max_turns))
         turn_rate = signs(keys, "turn_side", max_turns) * swarm_speed / radius
-        is_turn = torch.arange(max_turns).unsqueeze(0) < n_turns.unsqueeze(1)
+        is_turn = torch.arange(max_turns, device=keys.device).unsqueeze(0) < n_turns.unsqueeze(1)
         rate[:, 1::2] = torch.where(is_turn, turn_rate, rate[:, 1::2])
         duration[:, 1::2] = torch.where(is_turn, angle / turn_rate.abs(), duration[:, 1::2])
     seg_end = duration.cumsum(-1)

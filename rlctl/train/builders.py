@@ -13,6 +13,7 @@ from torchrl.modules import MLP, ValueOperator
 from rlctl.envs.build import make_env
 from rlctl.policies.networks import ACTIVATION
 from rlctl.schema.checks import ConfigError
+from rlctl.schema.device import resolve_device
 from rlctl.schema.train import RaySpec, TrainConfig
 
 
@@ -31,6 +32,7 @@ def make_train_env(cfg: TrainConfig, num_envs: int | None = None, seed: int | No
         safeguards=cfg.safeguards if cfg.variant.safeguards else None,
         control=cfg.control,
         heading_only=cfg.variant.heading_only,
+        device=resolve_device(cfg.device),
     )
     env.append_transform(RewardSum())
     return env

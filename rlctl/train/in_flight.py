@@ -28,7 +28,7 @@ def capture(collector) -> dict | None:
         return None
     saved = {
         "env": collector.env.base_env.runtime_state(),
-        "carrier": collector._carrier.to_dict(),  # no public accessor in torchrl 0.14
+        "carrier": collector._carrier.cpu().to_dict(),  # no public accessor in torchrl 0.14
     }
     if collector.track_traj_ids:  # the next trajectory id, so ids are not handed out twice
         saved["traj_pool"] = collector._traj_pool.state_dict()

@@ -61,7 +61,7 @@ class Trainer:
         self.config_yaml = ckpt.run_config_yaml(cfg)
         torch.manual_seed(cfg.seed)
         self.env = make_train_env(cfg)
-        self.actor = make_actor(cfg)
+        self.actor = make_actor(cfg).to(self.env.device)
         with torch.no_grad():  # one sampled action: keeps the seeded RNG stream of every run
             self.actor(self.env.reset())
         self.algo = make_algorithm(cfg, self.env, self.actor)
@@ -80,7 +80,7 @@ class Trainer:
         self.algo.load_state_dict(saved)
         self.algo.load_buffer(path / "replay_buffer")
         self.state = RunState(**{k: saved.get(k, v) for k, v in asdict(RunState()).items()})
-        self._saved_rng = saved["torch_rng"]
+        self._saved_rng = saved["torch_rng"], saved.get("cuda_rng")
         self._in_flight = saved.get("in_flight")
         return True
 
@@ -101,7 +101,10 @@ class Trainer:
                 "holds no episodes in flight): the run continues, not bit for bit",
                 file=sys.stderr,
             )
-        torch.set_rng_state(self._saved_rng)
+        cpu_rng, cuda_rng = self._saved_rng
+        torch.set_rng_state(cpu_rng)
+        if cuda_rng is not None and self.env.device.type == "cuda":
+            torch.cuda.set_rng_state(cuda_rng, self.env.device)
 
     def run(self) -> None:
         """Collect and update until ``collector.total_frames``, then save ``policy.pt``."""
@@ -192,14 +195,19 @@ class Trainer:
             **self.algo.state_dict(),
             **asdict(s),
             "torch_rng": torch.get_rng_state(),
+            "cuda_rng": self._cuda_rng_state(),
             "in_flight": in_flight.capture(collector),
         }
         ckpt.save_checkpoint(self.run_dir, s.frames, state, self.algo.dump_buffer)
 
+    def _cuda_rng_state(self) -> torch.Tensor | None:
+        """The exploration noise's generator on a GPU (None on the CPU)."""
+        device = self.env.device
+        return torch.cuda.get_rng_state(device) if device.type == "cuda" else None
+
     def _save_policy(self, path: Path, info: dict) -> None:
-        ckpt.save_policy(
-            path, actor_state=self.actor.state_dict(), config_yaml=self.config_yaml, info=info
-        )
+        weights = {k: v.cpu() for k, v in self.actor.state_dict().items()}  # loads anywhere
+        ckpt.save_policy(path, actor_state=weights, config_yaml=self.config_yaml, info=info)
 
 
 def train(cfg: TrainConfig, run_dir: Path) -> dict:

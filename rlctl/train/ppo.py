@@ -41,7 +41,7 @@ class PpoAlgorithm:
 
     def __init__(self, cfg: TrainConfig, env, actor):
         self.cfg = cfg
-        critic = make_critic(cfg, env)
+        critic = make_critic(cfg, env).to(env.device)
         with torch.no_grad():
             critic(env.reset())
         self.advantage = GAE(gamma=cfg.algo.gamma, lmbda=cfg.algo.gae_lambda, value_network=critic)
@@ -51,12 +51,12 @@ class PpoAlgorithm:
             clip_epsilon=cfg.algo.clip_epsilon,
             entropy_coeff=cfg.algo.entropy_coef,
             normalize_advantage=True,
-        )
+        ).to(env.device)
         self.optim = torch.optim.Adam(
             self.loss.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay
         )
         self.minibatches = TensorDictReplayBuffer(
-            storage=LazyTensorStorage(cfg.collector.frames_per_batch),
+            storage=LazyTensorStorage(cfg.collector.frames_per_batch, device=env.device),
             sampler=SamplerWithoutReplacement(),
             batch_size=cfg.algo.batch_size,
         )

@@ -57,11 +57,12 @@ class SacAlgorithm:
 
     def __init__(self, cfg: TrainConfig, env, actor):
         self.cfg = cfg
-        self.loss, self.target = make_sac_loss(cfg, actor, make_qvalue(cfg, env), env)
+        qvalue = make_qvalue(cfg, env).to(env.device)
+        self.loss, self.target = make_sac_loss(cfg, actor, qvalue, env)
+        self.loss.to(env.device)
         self.optims = make_sac_optimizers(cfg, self.loss)
-        self.buffer = TensorDictReplayBuffer(
-            storage=LazyTensorStorage(cfg.replay_buffer.size), batch_size=cfg.algo.batch_size
-        )
+        storage = LazyTensorStorage(cfg.replay_buffer.size, device=env.device)
+        self.buffer = TensorDictReplayBuffer(storage=storage, batch_size=cfg.algo.batch_size)
         self.init_random_frames = cfg.collector.init_random_frames
 
     def store(self, data) -> None:
@@ -89,12 +90,14 @@ class SacAlgorithm:
         if frames < self.init_random_frames:
             return 0, {}
         n_updates = max(1, round(self.cfg.algo.utd_ratio * data.numel()))
-        sums = dict.fromkeys(SAC_METRICS, 0.0)
+        # summed in float64 where the losses are (the same sums as Python floats), read
+        # once: on a GPU an .item() per update would wait for every kernel to finish
+        sums = torch.zeros(len(SAC_METRICS), dtype=torch.float64, device=data.device)
         for _ in range(n_updates):
             out = self.update_step(self.buffer.sample())
-            for k in SAC_METRICS:
-                sums[k] += out[k].item()
-        return n_updates, {k: v / n_updates for k, v in sums.items()}
+            sums += torch.stack([out[k].detach().double() for k in SAC_METRICS])
+        means = [v / n_updates for v in sums.tolist()]
+        return n_updates, dict(zip(SAC_METRICS, means, strict=True))
 
     def state_dict(self) -> dict:
         return {
