@@ -1,6 +1,7 @@
 """Throughput on an accelerator (or, without one, on this machine's CPU), in one short run:
 env-steps/s of the training env at N = 2^10 ... 2^max and SAC updates/s at batch 256 ...
-4096, eager and compiled (on CUDA: ``mode="reduce-overhead"``, i.e. CUDA graphs).
+4096, eager and compiled (on CUDA ``mode="reduce-overhead"``: CUDA graphs where the step
+allows them; parts that break the graph run as plain compiled code).
 
     .venv/bin/python experiments/benchmark_gpu.py              # device=auto
     .venv/bin/python experiments/benchmark_gpu.py --device cpu --max-log2 16
@@ -83,7 +84,7 @@ def update_rates(device: str, batch: int, seconds: float) -> tuple[float, float]
         actor(env.reset())
     algo = make_algorithm(cfg, env, actor)
     rollout = env.rollout(64, break_when_any_done=False)  # 16 384 transitions
-    algo.store(rollout)
+    algo.update(rollout, 10**9)  # the trainer's own entry point once: stores, updates
     eager = rate(lambda: algo.update_step(algo.buffer.sample()), env.device, seconds)
     mode = "reduce-overhead" if env.device.type == "cuda" else "default"
     step = torch.compile(algo.update_step, mode=mode)

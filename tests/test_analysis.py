@@ -145,3 +145,34 @@ def test_mirror_index_maps_each_slice_to_its_opposite():
     mirror = spec.mirror_theta_index()
     wrapped = torch.remainder(theta + theta[mirror] + math.pi, 2 * math.pi) - math.pi
     assert torch.allclose(wrapped, torch.zeros_like(wrapped), atol=1e-5)
+
+
+class GradedWrongWay(torch.nn.Module):
+    """PROPORTIONAL, but beyond x = 20 km it turns back the more the farther ahead."""
+
+    def forward(self, rel_pos, rel_heading, speed, set_velocity):
+        heading, cmd_speed = proportional_command(rel_pos, set_velocity, LIMITS, CONTROL)
+        x = rel_pos[..., 0]
+        heading = torch.where(x > 20000, 1.6 + (x - 20000) / 10000, heading)
+        return normalize_command(heading, cmd_speed, LIMITS)
+
+
+def test_consistency_report_gives_a_verdict_and_the_worst_cells_first():
+    # the job layer writes consistency.md; the checks above need none of it
+    from rlctl.analysis.job import consistency_markdown
+
+    def report_of(module):
+        policy = TensorDictModule(module, in_keys=CONTROLLER_KEYS, out_keys=["action"])
+        checks = run_checks(analyze_controller(policy, SPEC, LIMITS), ChecksSpec())
+        report = {"grid_shape": list(SPEC.shape), "cells": 0, "seconds": 0.0, "checks": checks}
+        return checks, consistency_markdown("planted", report)
+
+    checks, md = report_of(GradedWrongWay())
+    worst = checks["direction"]["worst_examples"]
+    assert len(worst) == 5 and all(c["x"] == SPEC.x_max for c in worst)  # farthest = worst
+    assert all(c["heading_deg"] > 90 for c in worst)
+    verdict = next(line for line in md.splitlines() if line.startswith("**Verdict"))
+    assert verdict.startswith("**Verdict: FAIL**") and "direction" in verdict
+    assert "Worst direction cells" in md and "| 30.0 |" in md
+    _, clean = report_of(Proportional(LIMITS, CONTROL))
+    assert "**Verdict: PASS**: no cell flagged." in clean and "Worst" not in clean

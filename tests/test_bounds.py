@@ -121,3 +121,22 @@ def test_the_reference_beats_a_planted_weave_on_average():
         best = _episodes(scenario, _controller("optimal", scenario), n=24)
         assert best["compliant"].all() and best["success"].all()
         assert best["approach_speed"].mean() >= weave["approach_speed"].mean()
+
+
+def test_a_time_limit_no_controller_can_meet_is_reported(tmp_path, capsys):
+    """30 s is too short to lose 10-30 km on the swarm: every episode is certified
+    unjoinable, the table says so and the job warns; with the default limit none is."""
+    # the job layer (tables, warnings): this test only
+    from rlctl.evaluate.job import run_eval
+
+    base = ["scenarios=[spawn_ahead]", "controllers=[proportional]", "episodes=8"]
+    base.append("record.episodes=0")
+    short = run_eval(eval_config(*base, "scenario.spawn_ahead.max_steps=30"), tmp_path / "a")
+    assert short["spawn_ahead"]["proportional"]["unjoinable_episodes"] == 8
+    assert "episodes no controller can join in time (certified) | 8 |" in (
+        (tmp_path / "a" / "summary.md").read_text()
+    )
+    assert "warning: spawn_ahead: 8 of 8 episodes cannot be joined" in capsys.readouterr().out
+    normal = run_eval(eval_config(*base), tmp_path / "b")
+    assert normal["spawn_ahead"]["proportional"]["unjoinable_episodes"] == 0
+    assert "no controller can join" not in (tmp_path / "b" / "summary.md").read_text()

@@ -2,7 +2,8 @@
 
 import pytest
 
-from rlctl.compare.runs import CompareError, discover
+from rlctl.compare.runs import CompareError, discover, group_runs
+from rlctl.compare.table import ALL_GROUPS, comparison_rows
 from rlctl.evaluate.report import CSV_COLUMNS
 
 ROW = "spawn_ahead,proportional,{i},0,53.2,1,300,0,1,1400,0,300,0,1,0,0,0,,12000,80,0"
@@ -58,3 +59,27 @@ def test_a_run_from_before_the_attribution_columns_still_compares(tmp_path):
     (path / "metrics.csv").write_text("\n".join([",".join(old_header), *rows]) + "\n")
     runs, _ = discover([path])
     assert len(runs[0].metrics) == 2
+
+
+def _experiment_run(path, experiment: str, gamma: float, rl_speed: float):
+    """A run launched with ``experiment=...``: its gamma differs, the baseline does not."""
+    (path / ".hydra").mkdir(parents=True)
+    (path / ".hydra" / "config.yaml").write_text(f"episodes: 2\nseed: 0\nalgo:\n  gamma: {gamma}\n")
+    (path / ".hydra" / "overrides.yaml").write_text(f"- experiment={experiment}\n- seed=0\n")
+    rl = ROW.replace("proportional", "rl").replace("53.2", str(rl_speed))
+    rows = [ROW.format(i=0), ROW.format(i=1), rl.format(i=0), rl.format(i=1)]
+    (path / "metrics.csv").write_text("\n".join([",".join(CSV_COLUMNS), *rows]) + "\n")
+
+
+def test_groups_are_named_by_experiment_and_a_shared_baseline_is_shown_once(tmp_path):
+
+    _experiment_run(tmp_path / "a", "fast", 0.9, 90.0)
+    _experiment_run(tmp_path / "b", "slow", 0.99, 70.0)
+    runs, _ = discover([tmp_path / "a", tmp_path / "b"])
+    keys, groups = group_runs(runs)
+    assert keys == ["experiment"] and set(groups) == {"experiment=fast", "experiment=slow"}
+    rows = comparison_rows(groups)
+    baseline = [r for r in rows if r["controller"] == "proportional"]
+    assert len(baseline) == 1 and baseline[0]["group"] == ALL_GROUPS
+    rl = {r["group"]: r["mean_approach_speed"] for r in rows if r["controller"] == "rl"}
+    assert rl == {"experiment=fast": 90.0, "experiment=slow": 70.0}

@@ -14,6 +14,7 @@ import torch
 
 from rlctl.analysis.discrete import discretize
 from rlctl.envs.build import make_env
+from rlctl.envs.formation import DroneFormationEnv
 from rlctl.evaluate.runner import evaluate, open_controllers, run_episodes
 from rlctl.policies.files import write_payload
 from rlctl.policies.networks import make_actor
@@ -51,7 +52,9 @@ def test_device_names_are_checked():
     for bad in ("gpu", "cuda:x", "tpu", ""):
         with pytest.raises(ConfigError, match=r"device='.*' is invalid: allowed cpu, cuda"):
             validate_device(bad)
-    with pytest.raises(ConfigError, match=r"device='cuda:99' is invalid: allowed cpu or auto"):
+    with pytest.raises(
+        ConfigError, match=r"device='cuda:99' is invalid: allowed .*cpu or auto \(torch sees"
+    ):
         validate_device("cuda:99")
     assert resolve_device("auto").type == ("cuda" if CUDA else "cpu")
     assert resolve_device("cpu") == torch.device("cpu")
@@ -79,6 +82,7 @@ def test_episodes_place_every_tensor(name, grid_file):
     scenario = cfg.scenario["full_trajectory"]
     batches = []
     for guard in (contextlib.nullcontext, unplaced_tensors_fail):
+        # built outside: TorchRL's and tensordict's own builders make unplaced tensors
         env = make_env(cfg.env, scenario, num_envs=6, seed=3)
         policy = controllers.make(name, scenario, 5)
         with guard():
@@ -88,6 +92,19 @@ def test_episodes_place_every_tensor(name, grid_file):
         assert torch.equal(value.nan_to_num(-1), checked.metrics[key].nan_to_num(-1)), key
     for key, value in plain.traces.items():
         assert torch.equal(value, checked.traces[key]), key
+
+
+def test_the_simulator_is_built_with_every_tensor_placed():
+    """The base env's specs, first reset and steps, built inside the guard."""
+    cfg = eval_config()
+    scenario = cfg.scenario["full_trajectory"]
+    with unplaced_tensors_fail():
+        env = DroneFormationEnv(cfg.env.limits(), scenario, 4, 100, device="cpu")
+        td = env.reset()
+        td["action"] = env.action_spec.rand()
+        out = env.step(td)["next"]
+        assert env.observation_spec.device == torch.device("cpu")
+    assert out["distance"].device.type == "cpu" and torch.isfinite(out["distance"]).all()
 
 
 @pytest.mark.parametrize("algo", ["sac", "ppo"])
@@ -129,7 +146,8 @@ def test_cuda_evaluation_matches_the_cpu():
 
 @pytest.mark.skipif(not CUDA, reason="needs a CUDA device")
 def test_cuda_training_runs(tmp_path):
-    from rlctl.train.loop import train  # noqa: PLC0415 - only where a GPU is
+    # only where a GPU is: the other tests need no training loop
+    from rlctl.train.loop import train
 
     summary = train(train_config(*TINY_TRAIN, "device=cuda"), tmp_path)
     assert (tmp_path / "policy.pt").exists() and summary

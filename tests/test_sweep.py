@@ -62,10 +62,10 @@ def test_compare_groups_by_variant_and_matches_the_runs(sweep):
     out = run_compare([sweep], recording=True)
     rows = list(csv.DictReader((out / "compare.csv").read_text().splitlines()))
     rl = {r["group"]: r for r in rows if r["controller"] == "rl"}
-    # the full-action experiment also lowers the entropy target: a key that differs too
+    # each experiment sets its variant and entropy target: the experiment names the group
     labels = {
-        "full_action": "algo.target_entropy=-4.0, variant=full_action",
-        "heading_safeguards": "algo.target_entropy=None, variant=heading_safeguards",
+        "full_action": "experiment=sac_full_action",
+        "heading_safeguards": "experiment=sac_heading_safeguards",
     }
     assert set(rl) == set(labels.values())
     variant_of = {

@@ -81,6 +81,21 @@ def test_same_seed_same_train_csv(tmp_path):
     assert numbers(a) == numbers(b)
 
 
+def test_a_compiled_update_learns_the_same_thing(tmp_path):
+    """``algo.compile=true``: the same losses as the eager update to float rounding."""
+    eager, compiled = tmp_path / "eager", tmp_path / "compiled"
+    for run, flag in ((eager, "false"), (compiled, "true")):
+        _train(run, "collector.total_frames=512", "eval.final_episodes=2", f"algo.compile={flag}")
+
+    def losses(run):
+        rows = (run / "train.csv").read_text().splitlines()
+        head = rows[0].split(",")
+        col = head.index("loss_qvalue")
+        return [float(r.split(",")[col]) for r in rows[1:] if r.split(",")[col]]
+
+    assert losses(eager) and losses(eager) == pytest.approx(losses(compiled), rel=1e-3)
+
+
 def _numbers(run_dir):
     """train.csv without its clock readings (wall_time, eval_time)."""
     return [r.rsplit(",", 2)[0] for r in (run_dir / "train.csv").read_text().splitlines()]

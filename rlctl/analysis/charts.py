@@ -15,17 +15,23 @@ import numpy as np
 
 from rlctl.analysis.consistency import CHECKS, GridAnalysis
 from rlctl.output.figures import plt, save_figure
+from rlctl.sim.scenario import ScenarioSpec
 
 MARKERS = {"symmetry": "s", "discontinuity": "D", "goal_progress": "o", "direction": "X"}
 COLOURS = {"symmetry": "tab:orange", "discontinuity": "tab:purple", "goal_progress": "tab:red"}
 COLOURS["direction"] = "black"
 ARROWS_PER_AXIS = 21
+HEADING_CMAP = "twilight_shifted"
+"""Cyclic: +180 and -180 (straight against the swarm) share a colour, 0 is distinct."""
 
 
-def slice_figure(path: Path, analysis: GridAnalysis, k: int, title: str) -> None:
+def slice_figure(
+    path: Path, analysis: GridAnalysis, k: int, title: str, domain: ScenarioSpec | None = None
+) -> None:
     """Write the three panels of heading slice ``k`` (index on the grid's theta axis) to ``path``.
 
-    Axes are in km (drone minus set position, swarm frame); ``title`` opens the figure title.
+    Axes are in km (drone minus set position, swarm frame); ``title`` opens the figure title;
+    ``domain``: the training scenario, whose spawn box is drawn dashed on every panel.
     """
     a, lim = analysis, analysis.limits
     x, y, theta = (t.numpy() / s for t, s in zip(a.spec.axes(), (1000, 1000, 1), strict=True))
@@ -64,29 +70,50 @@ def slice_figure(path: Path, analysis: GridAnalysis, k: int, title: str) -> None
     ux, uy = np.full_like(gx, math.cos(own)), np.full_like(gy, math.sin(own))
     arrows = dict(angles="xy", scale_units="xy", scale=1 / length, pivot="tail")
     ax.quiver(gx[sub], gy[sub], ux[sub], uy[sub], color="0.65", width=0.004, **arrows)
-    ax.quiver(
+    field = ax.quiver(
         gx[sub],
         gy[sub],
         np.cos(chosen)[sub],
         np.sin(chosen)[sub],
-        chosen[sub],
-        cmap="coolwarm",
-        clim=(-math.pi / 2, math.pi / 2),
+        np.degrees(chosen)[sub],
+        cmap=HEADING_CMAP,
+        clim=(-180, 180),
         width=0.004,
         **arrows,
     )
+    bar = fig.colorbar(field, ax=ax, label="chosen heading relative to the swarm (deg)")
+    bar.set_ticks([-180, -90, 0, 90, 180])
+    for edge in (-90, 90):  # beyond these the command points against the swarm
+        bar.ax.axhline(edge, color="black", linewidth=1.5)
     ax.plot([0], [0], "k*", markersize=12, label="set position")
     ax.set_aspect("equal")
     ax.set_xlim(extent[:2])
     ax.set_ylim(extent[2:])
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_title("heading (grey: drone, colour: chosen)")
+    ax.set_title("heading (grey: drone, colour: chosen; |heading| > 90: against the swarm)")
 
     im = axes[2].imshow(share, origin="lower", extent=extent, cmap="RdYlGn", vmin=-1, vmax=1)
     fig.colorbar(im, ax=axes[2], label="closing speed / best compliant closing speed")
-    axes[2].set_title("share of the physical limit")
+    axes[2].set_title("share of the instantaneous physical limit")
     for axis in axes:
         axis.set_xlabel("x: drone - set position, along swarm (km)")
         axis.set_ylabel("y (km)")
+        if domain is not None:
+            _draw_domain(axis, domain)
+    # below the arrows, not over them
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)
     fig.suptitle(f"{title}: drone heading {math.degrees(own):+.0f} deg relative to the swarm")
-    save_figure(fig, path, dpi=80)
+    save_figure(fig, path, dpi=110)
+
+
+def _draw_domain(axis, domain: ScenarioSpec) -> None:
+    """The training spawn box (along x +-lateral, km): outside it the policy extrapolates."""
+    x0, x1 = (v / 1000 for v in domain.along)
+    y1 = max(abs(v) for v in domain.lateral) / 1000
+    axis.plot(
+        [x0, x1, x1, x0, x0],
+        [-y1, -y1, y1, y1, -y1],
+        color="black",
+        linestyle="--",
+        linewidth=1,
+        label="training spawn box",
+    )

@@ -135,6 +135,19 @@ def run_checks(analysis: GridAnalysis, checks: ChecksSpec) -> dict[str, dict]:
         },
         "direction": {"max_abs_heading_deg": math.degrees(float(a.heading.abs().max()))},
     }
+    # how far past its threshold each cell is (1 = at it): what orders the worst cells
+    severity = {
+        "symmetry": torch.maximum(
+            heading_err / math.radians(checks.symmetry_heading_deg),
+            speed_err / max(checks.symmetry_speed, 1e-9),
+        ),
+        "discontinuity": torch.maximum(
+            heading_jump / math.radians(checks.jump_heading_deg),
+            speed_jump / max(checks.jump_speed_fraction * span, 1e-9),
+        ),
+        "goal_progress": checks.min_closing - a.closing,
+        "direction": a.heading.abs() - math.pi / 2,
+    }
     report = {}
     for name in CHECKS:
         mask = a.flags[name]
@@ -143,20 +156,26 @@ def run_checks(analysis: GridAnalysis, checks: ChecksSpec) -> dict[str, dict]:
             "flagged": int(mask.sum()),
             "fraction": float(mask.float().mean()),
             **details[name],
-            "worst_examples": _examples(mask, rel_pos, rel_heading),
+            "worst_examples": _worst(mask, severity[name], a, rel_pos, rel_heading),
         }
     return report
 
 
-def _examples(mask, rel_pos, rel_heading, limit: int = 5) -> list[dict]:
-    idx = mask.nonzero()[:limit]
+def _worst(mask, severity, analysis, rel_pos, rel_heading, limit: int = 5) -> list[dict]:
+    """The ``limit`` flagged cells furthest past the check's threshold, worst first: where
+    they are (m, deg) and what the controller commands there."""
+    idx = mask.nonzero()
+    order = severity[mask].argsort(descending=True, stable=True)[:limit]
     return [
         {
             "x": float(rel_pos[tuple(i)][0]),
             "y": float(rel_pos[tuple(i)][1]),
             "theta_deg": round(math.degrees(float(rel_heading[tuple(i)])), 3),
+            "heading_deg": round(math.degrees(float(analysis.heading[tuple(i)])), 2),
+            "speed": round(float(analysis.speed[tuple(i)]), 2),
+            "closing": round(float(analysis.closing[tuple(i)]), 2),
         }
-        for i in idx
+        for i in idx[order]
     ]
 
 

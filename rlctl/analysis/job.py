@@ -68,16 +68,20 @@ def consistency_markdown(label: str, report: dict) -> str:
         f"analysed in {report['seconds']:.2f} s.",
         "",
     ]
+    failed = [n for n in CHECKS if report["checks"][n]["flagged"]]
     lines += [
-        "| check | flagged cells | fraction | inside training domain | outside |",
-        "|---|---|---|---|---|",
+        f"**Verdict: {'FAIL' if failed else 'PASS'}**"
+        + (f": {', '.join(failed)} flagged cells." if failed else ": no cell flagged."),
+        "",
+        "| check | verdict | flagged cells | fraction | inside training domain | outside |",
+        "|---|---|---|---|---|---|",
     ]
     for name in CHECKS:
         r = report["checks"][name]
         split = r.get("domain") or {"inside": "-", "outside": "-"}
         lines.append(
-            f"| {name} | {r['flagged']} | {r['fraction']:.2%} | "
-            f"{split['inside']} | {split['outside']} |"
+            f"| {name} | {'FAIL' if r['flagged'] else 'pass'} | {r['flagged']} | "
+            f"{r['fraction']:.2%} | {split['inside']} | {split['outside']} |"
         )
     sym = report["checks"]["symmetry"]
     lines += [
@@ -92,7 +96,31 @@ def consistency_markdown(label: str, report: dict) -> str:
             f"Goal progress: the worst cell closes at {ratio:.2f} x the best "
             "compliant closing speed."
         )
+    lines += _worst_cells_markdown(report)
     return "\n".join(lines) + "\n"
+
+
+def _worst_cells_markdown(report: dict) -> list[str]:
+    """Per failed check, its worst cells: position (km), drone heading, the command."""
+    lines = []
+    for name in CHECKS:
+        worst = report["checks"][name]["worst_examples"]
+        if not worst:
+            continue
+        lines += [
+            "",
+            f"Worst {name} cells (furthest past the threshold first):",
+            "",
+            "| x (km) | y (km) | drone heading (deg) | commanded heading (deg) | speed (m/s) "
+            "| closing (m/s) |",
+            "|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {c['x'] / 1000:.1f} | {c['y'] / 1000:.1f} | {c['theta_deg']:+.0f} | "
+            f"{c['heading_deg']:+.1f} | {c['speed']:.0f} | {c['closing']:.1f} |"
+            for c in worst
+        ]
+    return lines
 
 
 def load_certificate(cfg: AnalyzeConfig) -> dict | None:
@@ -130,6 +158,7 @@ def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
     analysis = analyze_controller(controller, cfg.grid, limits)
     checks = run_checks(analysis, cfg.checks)
     seconds = time.perf_counter() - start
+    domain = None
     if train_cfg is not None:
         domain = train_cfg.scenario[train_cfg.train_scenario]
         for name in CHECKS:
@@ -147,7 +176,7 @@ def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
     atomic_write_text(run_dir / "consistency.md", md)
     for theta in cfg.slices:
         k = cfg.grid.slice_index(theta)
-        slice_figure(run_dir / f"slice_{theta:+.0f}deg.png", analysis, k, label)
+        slice_figure(run_dir / f"slice_{theta:+.0f}deg.png", analysis, k, label, domain)
     write_analysis_recording(
         run_dir / "analysis.rrd",
         analysis,

@@ -37,6 +37,7 @@ def _trajectories(run: Run, scenarios: list[str]):
     except Exception:  # an eval run, or a run without a policy file: metrics only
         return None
     ecfg = eval_config_for(train_cfg, scenarios, ["rl"], episodes=1, record=1)
+    ecfg = replace(ecfg, device="cpu")  # one episode, wherever the run was trained
     ecfg = replace(ecfg, seed=0, policy=str(run.path))
     _, recorded = evaluate(ecfg)
     return {scenario: batch for (scenario, _), batch in recorded.items()}, train_cfg

@@ -62,6 +62,22 @@ def _flatten(tree, prefix="") -> dict:
     return out
 
 
+EXPERIMENT = "experiment"
+"""The ``experiment=NAME`` a run was launched with (from its overrides): a config group,
+so not in config.yaml; it names a group for the keys it determines."""
+
+
+def _experiment(path: Path) -> str | None:
+    overrides = path / ".hydra" / "overrides.yaml"
+    if not overrides.exists():
+        return None
+    for item in OmegaConf.to_container(OmegaConf.load(overrides)) or []:
+        key, _, value = str(item).partition("=")
+        if key.lstrip("+~") == EXPERIMENT:
+            return value
+    return None
+
+
 def _is_run(path: Path) -> bool:
     return (path / ".hydra" / "config.yaml").exists()
 
@@ -72,6 +88,9 @@ def load_run(path: Path, root: Path | None) -> Run:
     Raises ``CompareError`` when it holds no metrics.csv (a failed or unfinished job).
     """
     config = _flatten(OmegaConf.to_container(OmegaConf.load(path / ".hydra" / "config.yaml")))
+    experiment = _experiment(path)
+    if experiment is not None:
+        config[EXPERIMENT] = experiment
     metrics_file = next(
         (p for p in (path / "eval" / "metrics.csv", path / "metrics.csv") if p.exists()), None
     )
@@ -177,8 +196,21 @@ def environment_mismatch(runs: list[Run]) -> list[str]:
 
 
 def _collapse(keys: list[str], runs: list[Run]) -> list[str]:
-    """Drop ``p.x`` when ``p.name`` differs and determines it across the runs."""
+    """Drop ``p.x`` when ``p.name`` differs and determines it across the runs; drop any key
+    the ``experiment`` determines, so a group reads ``experiment=sac_full_action``."""
     kept = list(keys)
+    if EXPERIMENT in kept:
+        by_experiment = defaultdict(list)
+        for r in runs:
+            by_experiment[r.config.get(EXPERIMENT)].append(r)
+
+        def determined(key: str) -> bool:
+            return all(
+                len({repr(r.config.get(key)) for r in members}) == 1
+                for members in by_experiment.values()
+            )
+
+        kept = [k for k in kept if k == EXPERIMENT or not determined(k)]
     for name_key in [k for k in keys if k.endswith(".name")]:
         prefix = name_key[: -len("name")]
         implied = [k for k in kept if k.startswith(prefix) and k != name_key]

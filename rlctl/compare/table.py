@@ -87,7 +87,34 @@ def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
                     "run_ids": " ".join(r.id for r in runs),
                 }
             )
-    return rows
+    return _shared_once(rows, len(groups))
+
+
+ALL_GROUPS = "(every group)"
+SAME = ("runs", "mean_approach_speed", "iqm_approach_speed", "ci95_low", "ci95_high")
+SAME += ("compliant_runs", "violating_episodes", "joined_fraction", "worst_time_to_join")
+
+
+def _shared_once(rows: list[dict], n_groups: int) -> list[dict]:
+    """A (controller, scenario) whose numbers are the same in every group (a baseline
+    flown on the same episodes by every run) becomes one row, group ``ALL_GROUPS``."""
+    if n_groups < 2:
+        return rows
+    by_pair: dict[tuple, list[dict]] = {}
+    for r in rows:
+        by_pair.setdefault((r["controller"], r["scenario"]), []).append(r)
+    out, done = [], set()
+    for r in rows:
+        pair = (r["controller"], r["scenario"])
+        same = by_pair[pair]
+        if len(same) == n_groups and len({tuple(s[k] for k in SAME) for s in same}) == 1:
+            if pair not in done:
+                done.add(pair)
+                ids = " ".join(s["run_ids"] for s in same)
+                out.append({**r, "group": ALL_GROUPS, "mean_wall_time": None, "run_ids": ids})
+            continue
+        out.append(r)
+    return out
 
 
 def markdown(rows: list[dict], keys: list[str], skipped: list[str], mismatch: list[str]) -> str:

@@ -62,6 +62,9 @@ class Allocate(nn.Module):
         self.spec = spec
         self.controllers = nn.ModuleDict(controllers)
         self.zone_controller = [z.controller for z in spec.zones]
+        for name in controllers:  # which zones each controller flies; moves with .to()
+            uses = torch.tensor([c == name for c in self.zone_controller])
+            self.register_buffer(f"_zones_of_{name}", uses, persistent=False)
 
     def forward(self, rel_pos, rel_heading, speed, set_velocity):
         """(action, zone index, off-grid mask) per env, from the ``CONTROLLER_KEYS`` inputs."""
@@ -76,8 +79,7 @@ class Allocate(nn.Module):
             out = module(*inputs)
             if name == "rl":
                 out, clamped = out
-            uses = [c == name for c in self.zone_controller]
-            uses = torch.tensor(uses, device=zone.device)[zone.clamp_min(0)]
+            uses = getattr(self, f"_zones_of_{name}")[zone.clamp_min(0)]
             action = torch.where(uses[..., None], out, action)
         action = torch.where(clamped[..., None], prop, action)
         return action, zone, clamped

@@ -77,23 +77,26 @@ class DroneFormationEnv(EnvBase):
         n, dev = self.batch_size, self.device
         low, high = command_bounds(self.limits)
         self.action_spec = Bounded(
-            low=torch.tensor(low).expand(*n, 2),
-            high=torch.tensor(high).expand(*n, 2),
+            low=torch.tensor(low, device=dev).expand(*n, 2),
+            high=torch.tensor(high, device=dev).expand(*n, 2),
             shape=(*n, 2),
-        ).to(dev)
-        obs = {k: Unbounded(shape=(*n, 2)) for k in _VECTORS}
-        obs.update({k: Unbounded(shape=n) for k in _SCALARS + _DIAGNOSTICS})
-        obs["violation"] = Binary(n=1, shape=(*n, 1), dtype=torch.bool)
-        obs["step_count"] = Unbounded(shape=(*n, 1), dtype=torch.int64)
-        obs["episode"] = Unbounded(shape=n, dtype=torch.int64)
-        self.observation_spec = Composite(obs, shape=n).to(dev)
-        self.reward_spec = Unbounded(shape=(*n, 1)).to(dev)
+            device=dev,
+        )
+        obs = {k: Unbounded(shape=(*n, 2), device=dev) for k in _VECTORS}
+        obs.update({k: Unbounded(shape=n, device=dev) for k in _SCALARS + _DIAGNOSTICS})
+        flag = {"n": 1, "shape": (*n, 1), "dtype": torch.bool, "device": dev}
+        obs["violation"] = Binary(**flag)
+        obs["step_count"] = Unbounded(shape=(*n, 1), dtype=torch.int64, device=dev)
+        obs["episode"] = Unbounded(shape=n, dtype=torch.int64, device=dev)
+        self.observation_spec = Composite(obs, shape=n, device=dev)
+        self.reward_spec = Unbounded(shape=(*n, 1), device=dev)
         self.done_spec = Composite(
-            done=Binary(n=1, shape=(*n, 1), dtype=torch.bool),
-            terminated=Binary(n=1, shape=(*n, 1), dtype=torch.bool),
-            truncated=Binary(n=1, shape=(*n, 1), dtype=torch.bool),
+            done=Binary(**flag),
+            terminated=Binary(**flag),
+            truncated=Binary(**flag),
             shape=n,
-        ).to(dev)
+            device=dev,
+        )
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng.manual_seed(int(seed) if seed is not None else 0)

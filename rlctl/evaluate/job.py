@@ -59,6 +59,15 @@ def run_eval(
     if zones is not None:
         allocation_map(run_dir / "allocation_map.png", zones, eval_cfg.supervisor.name)
     say(table)
+    for scenario, by_controller in summary.items():
+        stats = next(iter(by_controller.values()))
+        if stats["unjoinable_episodes"]:  # the same episodes for every controller
+            limit = eval_cfg.scenario[scenario].max_steps or eval_cfg.env.max_steps
+            say(
+                f"warning: {scenario}: {stats['unjoinable_episodes']} of {stats['episodes']} "
+                f"episodes cannot be joined within the time limit ({limit} steps of "
+                f"{eval_cfg.env.dt:g} s) by any compliant controller (certified lower bound)"
+            )
     if uses_policy(eval_cfg.controllers):
         _, train_cfg = load_actor(eval_cfg.policy)
         say(

@@ -63,6 +63,7 @@ def summarize(rows: list[dict]) -> dict:
                 "mean_out_of_grid_steps": sum(float(r.get("out_of_grid", 0)) for r in episodes) / n,
                 **{f"mean_{k}": _mean(episodes, k) for k in ATTRIBUTION_COLUMNS},
                 "mean_bound_share": _bound_share(episodes),
+                "unjoinable_episodes": sum(_unjoinable(r) for r in episodes),
                 "mean_turns_seen": _mean(episodes, "turns_seen"),
             }
     return summary
@@ -77,6 +78,12 @@ def _bound_share(rows: list[dict]) -> float | None:
     ]
     shares = [s for s in shares if math.isfinite(s)]  # a violating join may beat an inf bound
     return sum(shares) / len(shares) if shares else None
+
+
+def _unjoinable(row: dict) -> bool:
+    """No compliant controller can join this episode within its time limit: its certified
+    lower bound on the time to join is infinite (beyond ``max_steps``)."""
+    return row.get("time_bound") not in (None, "") and math.isinf(float(row["time_bound"]))
 
 
 def _mean(rows: list[dict], key: str) -> float | None:
@@ -136,6 +143,11 @@ def summary_markdown(summary: dict) -> str:
         if any(s["mean_rl_zone_share"] is not None for s in by_controller.values()):
             cells["DISCRETE RL flew, supervised (% of steps)"] = lambda s: _pct(
                 s["mean_rl_zone_share"]
+            )
+        if any(s.get("unjoinable_episodes") for s in by_controller.values()):
+            # the scenario's time limit, not the controller: say so where it costs "joined"
+            cells["episodes no controller can join in time (certified)"] = lambda s: str(
+                s.get("unjoinable_episodes", 0)
             )
         if any(s["mean_out_of_grid_steps"] > 0 for s in by_controller.values()):
             cells["mean steps off the grid (clamped)"] = lambda s: (

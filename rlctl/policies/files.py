@@ -8,6 +8,7 @@ in a tensor would otherwise load as silently wrong weights or actions.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import sys
 from pathlib import Path
@@ -51,6 +52,21 @@ def read_payload(path: Path, expected_format: str) -> dict:
     elif stored != content_digest(payload):
         raise ArtifactError(f"{path}: content does not match its SHA-256 (corrupted or edited)")
     return payload
+
+
+def tree_to(value, device: torch.device):
+    """``value`` (nested dicts and lists of tensors, as a payload holds) with every tensor
+    on ``device``: what was read onto the CPU goes back where the run computes."""
+    if isinstance(value, torch.Tensor):
+        return value.to(device)
+    if isinstance(value, dict):  # a copy of the same class: state dicts carry _metadata
+        out = copy.copy(value)
+        for key, item in value.items():
+            out[key] = tree_to(item, device)
+        return out
+    if isinstance(value, list | tuple):
+        return type(value)(tree_to(v, device) for v in value)
+    return value
 
 
 def content_digest(value) -> str:

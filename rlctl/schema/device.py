@@ -29,11 +29,12 @@ def validate_device(value: str, key: str = "device") -> None:
     if value.startswith("cuda"):
         count = torch.cuda.device_count()
         index = int(value.partition(":")[2] or 0)
+        have = f"cuda:0..cuda:{count - 1}, " if count else ""
         require(
             index < count,
             key,
             value,
-            f"cpu or auto: torch sees {count} CUDA device(s) here",
+            f"{have}cpu or auto (torch sees {count} CUDA device(s) here)",
         )
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from rlctl.schema.checks import check_known_and_finite, require
 from rlctl.schema.control import ControlSpec, SafeguardSpec, validate_control, validate_safeguards
-from rlctl.schema.device import validate_device
+from rlctl.schema.device import resolve_device, validate_device
 from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenarios
 from rlctl.schema.eval import EvalConfig, RecordSpec
 from rlctl.sim.scenario import ScenarioSpec
@@ -49,6 +49,10 @@ class SacSpec(AlgoSpec):
     batch_size: int = 256
     utd_ratio: float = 0.05
     """Gradient updates per collected frame."""
+    compile: bool = False
+    """``torch.compile`` the whole update (losses, backward, Adam, Polyak): more updates/s
+    once compiled (experiments/results/benchmark_sac_update.md), tens of seconds to compile
+    first; its numbers differ from the eager update's in the last bits."""
 
     def validate(self, cfg: TrainConfig) -> None:
         """Also ``batch_size`` within the replay buffer and a positive ``utd_ratio``."""
@@ -255,6 +259,14 @@ def validate_train(cfg: TrainConfig) -> None:
     )
     require(cfg.checkpoint_interval >= 1, "checkpoint_interval", cfg.checkpoint_interval, ">= 1")
     validate_device(cfg.device)
+    require(
+        resolve_device(cfg.device).type == "cpu"
+        or (cfg.collector.workers == 1 and cfg.collector.backend == "local"),
+        "device",
+        cfg.device,
+        "cpu with collector.workers > 1 or collector.backend=ray (collector workers and "
+        "Ray actors are given no GPU); on a GPU collect in process",
+    )
 
 
 def _validate_collector(c: CollectorSpec) -> None:

@@ -108,7 +108,7 @@ class EpisodeStream:
         return episodes, episode_keys(self.seed, episodes)
 
     def get_state(self) -> torch.Tensor:
-        """On the CPU whatever the device: a checkpoint resumes on any machine."""
+        """On the CPU whatever the device: a checkpoint holding it loads on any machine."""
         head = torch.tensor([self.seed, self.first_episode], device="cpu")
         return torch.cat((head, self.next.cpu()))
 

@@ -41,6 +41,7 @@ def restore(collector, saved: dict) -> bool:
         return False
     carrier = collector._carrier
     restored = TensorDict(saved["carrier"], batch_size=carrier.batch_size)
+    restored = restored.to(collector.env.device)  # saved on the CPU
     if not set(carrier.keys(True, True)) <= set(restored.keys(True, True)):
         return False  # a fresh carrier holds the reset keys; a saved one adds the policy's
     collector.env.base_env.load_runtime_state(saved["env"])

@@ -21,6 +21,7 @@ from tqdm import tqdm
 from rlctl.evaluate.job import run_eval
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
+from rlctl.policies.files import tree_to
 from rlctl.policies.learned import rl_controller
 from rlctl.policies.networks import make_actor
 from rlctl.record.plots import learning_curve
@@ -192,7 +193,7 @@ class Trainer:
         s.wall = time.perf_counter() - self._start
         state = {
             "config": self.config_yaml,
-            **self.algo.state_dict(),
+            **tree_to(self.algo.state_dict(), torch.device("cpu")),  # loads anywhere
             **asdict(s),
             "torch_rng": torch.get_rng_state(),
             "cuda_rng": self._cuda_rng_state(),

@@ -40,7 +40,7 @@ class PpoAlgorithm:
     """On-policy: the policy acts from the first frame."""
 
     def __init__(self, cfg: TrainConfig, env, actor):
-        self.cfg = cfg
+        self.cfg, self.device = cfg, env.device
         critic = make_critic(cfg, env).to(env.device)
         with torch.no_grad():
             critic(env.reset())
@@ -71,7 +71,8 @@ class PpoAlgorithm:
         self.minibatches.empty()
         self.minibatches.extend(data.reshape(-1))
         per_epoch = max(1, data.numel() // self.cfg.algo.batch_size)
-        sums = dict.fromkeys(PPO_METRICS, 0.0)
+        # float64 sums read once (as SacAlgorithm.update): no host sync per minibatch
+        sums = torch.zeros(len(PPO_METRICS), dtype=torch.float64, device=self.device)
         n_updates = 0
         for _ in range(self.cfg.algo.ppo_epochs):
             for _ in range(per_epoch):
@@ -81,10 +82,10 @@ class PpoAlgorithm:
                 total.backward()
                 torch.nn.utils.clip_grad_norm_(self.loss.parameters(), MAX_GRAD_NORM)
                 self.optim.step()
-                for k in PPO_METRICS:
-                    sums[k] += out[k].item()
+                sums += torch.stack([out[k].detach().double() for k in PPO_METRICS])
                 n_updates += 1
-        return n_updates, {k: v / n_updates for k, v in sums.items()}
+        means = [v / n_updates for v in sums.tolist()]
+        return n_updates, dict(zip(PPO_METRICS, means, strict=True))
 
     def state_dict(self) -> dict:
         return {"loss": self.loss.state_dict(), "optim": {"ppo": self.optim.state_dict()}}

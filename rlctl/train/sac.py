@@ -6,7 +6,13 @@ import torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.objectives import SACLoss, SoftUpdate
 
-from rlctl.policies.files import BUFFER_FORMAT, ArtifactError, read_payload, write_payload
+from rlctl.policies.files import (
+    BUFFER_FORMAT,
+    ArtifactError,
+    read_payload,
+    tree_to,
+    write_payload,
+)
 from rlctl.schema.train import TrainConfig
 from rlctl.train.builders import make_qvalue
 
@@ -56,7 +62,7 @@ class SacAlgorithm:
     metric_keys = SAC_METRICS
 
     def __init__(self, cfg: TrainConfig, env, actor):
-        self.cfg = cfg
+        self.cfg, self.device = cfg, env.device
         qvalue = make_qvalue(cfg, env).to(env.device)
         self.loss, self.target = make_sac_loss(cfg, actor, qvalue, env)
         self.loss.to(env.device)
@@ -64,6 +70,7 @@ class SacAlgorithm:
         storage = LazyTensorStorage(cfg.replay_buffer.size, device=env.device)
         self.buffer = TensorDictReplayBuffer(storage=storage, batch_size=cfg.algo.batch_size)
         self.init_random_frames = cfg.collector.init_random_frames
+        self._update = torch.compile(self.update_step) if cfg.algo.compile else self.update_step
 
     def store(self, data) -> None:
         """Add a batch's transitions to the replay buffer (``STORED_KEYS`` only)."""
@@ -92,9 +99,9 @@ class SacAlgorithm:
         n_updates = max(1, round(self.cfg.algo.utd_ratio * data.numel()))
         # summed in float64 where the losses are (the same sums as Python floats), read
         # once: on a GPU an .item() per update would wait for every kernel to finish
-        sums = torch.zeros(len(SAC_METRICS), dtype=torch.float64, device=data.device)
+        sums = torch.zeros(len(SAC_METRICS), dtype=torch.float64, device=self.device)
         for _ in range(n_updates):
-            out = self.update_step(self.buffer.sample())
+            out = self._update(self.buffer.sample())
             sums += torch.stack([out[k].detach().double() for k in SAC_METRICS])
         means = [v / n_updates for v in sums.tolist()]
         return n_updates, dict(zip(SAC_METRICS, means, strict=True))
@@ -115,7 +122,8 @@ class SacAlgorithm:
 
         Not TorchRL's ``dumps``: its ``loads`` unpickles a file, which could run code.
         """
-        write_payload(path / "buffer.pt", {"format": BUFFER_FORMAT, **self.buffer.state_dict()})
+        state = tree_to(self.buffer.state_dict(), torch.device("cpu"))  # loads anywhere
+        write_payload(path / "buffer.pt", {"format": BUFFER_FORMAT, **state})
 
     def load_buffer(self, path) -> None:
         """Restore what ``dump_buffer`` wrote, read as plain data."""
@@ -126,4 +134,5 @@ class SacAlgorithm:
             )
         state = read_payload(path / "buffer.pt", BUFFER_FORMAT)
         state.pop("format")
-        self.buffer.load_state_dict(state)
+        # read onto the CPU; an empty storage adopts the tensors it is given as they are
+        self.buffer.load_state_dict(tree_to(state, self.device))
