@@ -21,8 +21,16 @@ MARKERS = {"symmetry": "s", "discontinuity": "D", "goal_progress": "o", "directi
 COLOURS = {"symmetry": "tab:orange", "discontinuity": "tab:purple", "goal_progress": "tab:red"}
 COLOURS["direction"] = "black"
 ARROWS_PER_AXIS = 21
-HEADING_CMAP = "twilight_shifted"
-"""Cyclic: +180 and -180 (straight against the swarm) share a colour, 0 is distinct."""
+AGAINST_SWARM = "magenta"
+"""Arrow colour of a command beyond +-90 deg: against the swarm, not a saturated +-90."""
+
+
+def heading_colours():
+    """Diverging colours over the compliant cone [-90, 90] deg, ``AGAINST_SWARM`` beyond."""
+    cmap = plt.get_cmap("coolwarm").copy()
+    cmap.set_over(AGAINST_SWARM)
+    cmap.set_under(AGAINST_SWARM)
+    return cmap
 
 
 def slice_figure(
@@ -76,20 +84,19 @@ def slice_figure(
         np.cos(chosen)[sub],
         np.sin(chosen)[sub],
         np.degrees(chosen)[sub],
-        cmap=HEADING_CMAP,
-        clim=(-180, 180),
+        cmap=heading_colours(),
+        clim=(-90, 90),
         width=0.004,
         **arrows,
     )
-    bar = fig.colorbar(field, ax=ax, label="chosen heading relative to the swarm (deg)")
-    bar.set_ticks([-180, -90, 0, 90, 180])
-    for edge in (-90, 90):  # beyond these the command points against the swarm
-        bar.ax.axhline(edge, color="black", linewidth=1.5)
+    label = f"chosen heading vs the swarm (deg; {AGAINST_SWARM}: beyond 90, against it)"
+    bar = fig.colorbar(field, ax=ax, extend="both", label=label)
+    bar.set_ticks([-90, -45, 0, 45, 90])
     ax.plot([0], [0], "k*", markersize=12, label="set position")
     ax.set_aspect("equal")
     ax.set_xlim(extent[:2])
     ax.set_ylim(extent[2:])
-    ax.set_title("heading (grey: drone, colour: chosen; |heading| > 90: against the swarm)")
+    ax.set_title("heading (grey: drone, colour: chosen)")
 
     im = axes[2].imshow(share, origin="lower", extent=extent, cmap="RdYlGn", vmin=-1, vmax=1)
     fig.colorbar(im, ax=axes[2], label="closing speed / best compliant closing speed")
