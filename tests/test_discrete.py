@@ -166,11 +166,11 @@ def test_cli_discretize_eval_analyze_export(tmp_path):
     assert an.returncode == 0, an.stderr
     for name in ("consistency.json", "consistency.md", "slice_+0deg.png", "analysis.rrd"):
         assert (tmp_path / "a" / name).stat().st_size > 0
-    paths = set(
-        map(str, RrdReader(tmp_path / "a" / "analysis.rrd").store().schema().entity_paths())
-    )
+    schema = RrdReader(tmp_path / "a" / "analysis.rrd").store().schema()
+    paths = set(map(str, schema.entity_paths()))
     for entity in ("/analysis/speed", "/analysis/field/chosen", "/analysis/field/flags/symmetry"):
         assert entity in paths
+    assert "Index(timeline:heading_deg)" in map(str, schema.index_columns())  # degrees
     ex = _run("export-c", f"grid={grid}", f"hydra.run.dir={tmp_path}/c", cwd=ROOT)
     assert ex.returncode == 0, ex.stderr
     assert "rlctl_grid_lookup" in (tmp_path / "c" / "rlctl_grid.h").read_text()

@@ -1,6 +1,7 @@
 """``analysis.rrd``: the local analysis in the rerun viewer, one heading slice per time step.
 
-Layout (timeline ``heading_slice``; slice k has drone heading ``theta_k``):
+Layout (timeline ``heading_deg``, as in ``certificate.rrd``: each slice at its drone
+heading relative to the swarm in whole degrees, so scrubbing reads -180 ... 175):
 
 - ``/analysis/speed`` - chosen speed, a ``Tensor`` with value range [v_min, v_max];
 - ``/analysis/best_closing`` - best compliant closing speed (static ``Tensor``);
@@ -34,7 +35,7 @@ FLAG_COLORS = {
     "goal_progress": (220, 20, 60),
     "direction": (0, 0, 0),
 }
-TIMELINE = "heading_slice"
+TIMELINE = "heading_deg"
 
 
 def _image(values) -> np.ndarray:
@@ -63,6 +64,7 @@ def analysis_blueprint(certified: list[str] = ()) -> rrb.Blueprint:
             rrb.TextDocumentView(name="consistency", origin="/analysis/report"),
             column_shares=[3, 2, 2],
         ),
+        rrb.TimePanel(timeline=TIMELINE),
         collapse_panels=False,
     )
 
@@ -91,7 +93,7 @@ def _log_static(rec, a: GridAnalysis, report_md: str) -> None:
 def _log_slice(rec, a: GridAnalysis, k: int, own: float, share: np.ndarray, geometry) -> None:
     """Heading slice ``k`` (drone heading ``own``): maps, arrows and flagged cells."""
     origins, length, half = geometry
-    rec.set_time(TIMELINE, sequence=k)
+    rec.set_time(TIMELINE, sequence=round(math.degrees(own)))
     rec.log(
         "/analysis/slice",
         rr.TextLog(f"drone heading {math.degrees(own):+.1f} deg relative to the swarm"),
