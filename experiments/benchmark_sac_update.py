@@ -6,8 +6,9 @@ networks, same batch, side by side in one process (issue G's "training speed" ra
 Both updates do the same work on the same pre-sampled batch: the target from the delayed
 critics and the entropy term, the two critics' TD loss, the actor loss through the
 reparametrised tanh-Gaussian, the temperature loss, three Adam steps and the Polyak
-update. Ours is ``SacAlgorithm.update_step`` (TorchRL ``SACLoss`` + ``SoftUpdate``), the
-very step ``rlctl train`` runs, eager and with ``algo.compile=true``. The rounds take turns
+update; the plain one in CleanRL's order (critic step, then actor and temperature). Ours
+is ``SacAlgorithm.update_step`` (TorchRL ``SACLoss`` + ``SoftUpdate``), the very step
+``rlctl train`` runs, eager and with ``algo.compile=true``. The rounds take turns
 (plain, ours, ...), so a slow spell of the shared machine hits them all alike; the median
 round is reported. Writes ``experiments/results/benchmark_sac_update.md``.
 """
@@ -70,7 +71,10 @@ class PlainSac:
         return a, log_p
 
     def update(self, obs, act, rew, next_obs, terminated) -> None:
-        alpha = self.log_alpha.exp()
+        """CleanRL's order: the critics' step, then the actor's and the temperature's (the
+        actor loss reaches the critics' weights too; their gradients are zeroed next time)."""
+        actor_opt, critic_opt, alpha_opt = self.opts
+        alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
             next_a, next_logp = self.sample(next_obs)
             x = torch.cat((next_obs, next_a), -1)
@@ -78,16 +82,20 @@ class PlainSac:
             target = rew + self.gamma * (~terminated) * next_q
         x = torch.cat((obs, act), -1)
         q_loss = sum(0.5 * (c(x) - target).pow(2).mean() for c in self.critics)
+        critic_opt.zero_grad()
+        q_loss.backward()
+        critic_opt.step()
         a, logp = self.sample(obs)
         x = torch.cat((obs, a), -1)
         q_pi = torch.min(self.critics[0](x), self.critics[1](x))
-        actor_loss = (alpha.detach() * logp - q_pi).mean()
+        actor_loss = (alpha * logp - q_pi).mean()
+        actor_opt.zero_grad()
+        actor_loss.backward()
+        actor_opt.step()
         alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
-        for opt in self.opts:
-            opt.zero_grad()
-        (q_loss + actor_loss + alpha_loss).backward()
-        for opt in self.opts:
-            opt.step()
+        alpha_opt.zero_grad()
+        alpha_loss.backward()
+        alpha_opt.step()
         with torch.no_grad():
             for c, t in zip(self.critics, self.targets, strict=True):
                 for p, tp in zip(c.parameters(), t.parameters(), strict=True):
@@ -120,7 +128,12 @@ def main() -> None:
     obs, act = batch["observation"], batch["action"]
     nxt = batch["next"]
     plain = PlainSac(
-        obs.shape[-1], act.shape[-1], list(cfg.model.hidden), cfg.algo.gamma, cfg.algo.tau, 1e-4
+        obs.shape[-1],
+        act.shape[-1],
+        list(cfg.model.hidden),
+        cfg.algo.gamma,
+        cfg.algo.tau,
+        cfg.optim.lr,
     )
     plain_args = (obs, act, nxt["reward"], nxt["observation"], nxt["terminated"])
     start = time.perf_counter()

@@ -158,7 +158,7 @@ def probe_bit_identity(tmp: Path) -> str:
     a = torch.load(whole / "policy.pt", weights_only=True)["actor"]
     b = torch.load(run / "policy.pt", weights_only=True)["actor"]
     same_policy = all(torch.equal(a[k], b[k]) for k in a)
-    logged = (run / "logs" / "train" / "scalars" / "updates.csv").read_text().splitlines()
+    logged = next(run.glob("logs/*/scalars/train/updates.csv")).read_text().splitlines()
     steps = [int(line.split(",")[0]) for line in logged]
     return (
         f"3 SIGKILLs (after checkpoints 512, 1280, 2048 + 0/0.15/0.3 s): train.csv identical "

@@ -13,7 +13,7 @@ from rerun.chunk import RrdReader
 from rlctl.evaluate.metrics import EpisodeTracker
 from rlctl.evaluate.runner import EpisodeBatch, evaluate
 from rlctl.output.recording import APP_ID, recording_id
-from rlctl.record.episode import rising_edges
+from rlctl.record.episode import falling_edges, rising_edges
 from rlctl.record.eval_recording import episode_path, write_eval_recording
 from rlctl.record.plots import approach_speed_boxplot, box_data, learning_curve
 
@@ -150,24 +150,42 @@ def test_zigzag_points_sit_where_the_heading_flips_sides(evaluation, chunks):
     assert seen > 0, "the recorded episodes must zigzag for this test to mean anything"
 
 
-def test_safeguard_events_at_rising_edges(evaluation, chunks):
+def test_safeguard_events_mark_both_edges_of_each_span(evaluation, chunks):
     _, recorded = evaluation
     temporal, _ = chunks
     batch = recorded[("spawn_ahead", "random+safeguards")]
+    keys = ("safeguard_direction", "safeguard_speed", "safeguard_convergence")
     for k, length in enumerate(batch.lengths.tolist()):
-        expected = sorted(
-            s
-            for key in ("safeguard_direction", "safeguard_speed", "safeguard_convergence")
-            for s in rising_edges(batch.traces[key][:length, k].numpy()).tolist()
-        )
+        flags = {key: batch.traces[key][:length, k].numpy() for key in keys}
+        on = sorted(s for f in flags.values() for s in rising_edges(f).tolist())
+        off = sorted(s for f in flags.values() for s in falling_edges(f).tolist())
         events = temporal[
             f"{episode_path('spawn_ahead', 'random+safeguards', k)}/events/safeguards"
         ]
-        assert expected, "the random controller should trip its safeguards"
-        assert _column(events, "step") == expected
-        assert all(t[0].endswith("safeguard on") for t in _column(events, "TextLog:text"))
+        assert on and off, "the random controller should trip its safeguards, and release"
+        rows = list(zip(_column(events, "step"), _column(events, "TextLog:text"), strict=True))
+        assert sorted(s for s, t in rows if t[0].endswith(" on")) == on
+        assert sorted(s for s, t in rows if t[0].endswith(" off")) == off
     for k in range(2):
         assert not temporal[f"{episode_path('spawn_ahead', 'proportional', k)}/events/safeguards"]
+
+
+def test_moving_points_and_the_swarm_frame_follow_the_episode(evaluation, chunks):
+    """Scrubbing moves the drone on the map; in the swarm frame its distance from the
+    origin is the distance to the set point, step by step."""
+    _, recorded = evaluation
+    temporal, static = chunks
+    for base, batch, k, length in _episodes(recorded):
+        moving = temporal[f"{base}/map/now/drone"]
+        assert _column(moving, "step") == list(range(length + 1))
+        at = np.asarray(_column(moving, "Points2D:positions")).reshape(-1, 2)
+        np.testing.assert_allclose(at, batch.traces["drone_pos"][: length + 1, k], rtol=1e-6)
+        rel = np.asarray(_column(temporal[f"{base}/frame/drone"], "Points2D:positions"))
+        distance = batch.traces["distance"][: length + 1, k].numpy()
+        np.testing.assert_allclose(np.hypot(*rel.reshape(-1, 2).T), distance, rtol=1e-3)
+        edges = _column(temporal[f"{base}/frame/cone"], "Arrows2D:vectors")
+        assert all(len(e) == 2 and abs(e[0][0]) < 1e-6 for e in edges)  # +-90 deg
+        assert static[f"{base}/frame/path"]
 
 
 def test_properties_are_static_text(chunks):

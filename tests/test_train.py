@@ -96,6 +96,43 @@ def test_a_compiled_update_learns_the_same_thing(tmp_path):
     assert losses(eager) and losses(eager) == pytest.approx(losses(compiled), rel=1e-3)
 
 
+def test_tensorboard_logs_namespaced_tags_hparams_and_a_run_name(tmp_path):
+    pytest.importorskip("tensorboard", reason="the tensorboard extra (bootstrap.sh has it)")
+    # imported only once the extra is known to be there
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    _train(tmp_path / "run", "collector.total_frames=512", "logger=tensorboard", "seed=3")
+    (folder,) = (tmp_path / "run" / "logs").iterdir()
+    assert folder.name == "full_action_sac_seed3_run"  # variant, algorithm, seed, run dir
+    events = EventAccumulator(str(folder)).Reload()
+    tags = set(events.Tags()["scalars"])
+    assert {"train/loss_qvalue", "train/updates", "time/wall"} <= tags
+    assert "eval/spawn_ahead/mean_approach_speed" in tags
+    assert [e.step for e in events.Scalars("train/updates")] == [256, 512]
+    hparams = [p for p in folder.rglob("events.out.tfevents.*") if p.parent != folder]
+    assert hparams  # add_hparams writes its own event file beside the scalars
+
+
+def test_a_resumed_tensorboard_log_shows_each_frame_count_once(tmp_path):
+    """Steps a killed run logged past its checkpoint are purged, as the CSV ones are cut."""
+    pytest.importorskip("tensorboard", reason="the tensorboard extra (bootstrap.sh has it)")
+    # imported only once the extra is known to be there
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from rlctl.train.log import TrainCsv
+
+    logging = {"backend": "tensorboard", "run_name": "r", "hparams": {"a": 1}, "scenarios": []}
+    first = TrainCsv(tmp_path / "train.csv", None, ["frames", "updates"], logging)
+    for frames, updates in ((256, 1), (512, 2), (768, 3)):  # killed after 768, checkpoint 512
+        first.append({"frames": frames, "updates": updates})
+    first.logger.experiment.flush()
+    resumed = TrainCsv(tmp_path / "train.csv", 512, ["frames", "updates"], logging)
+    resumed.append({"frames": 768, "updates": 30})
+    resumed.logger.experiment.flush()
+    events = EventAccumulator(str(tmp_path / "logs" / "r")).Reload().Scalars("train/updates")
+    assert [(e.step, e.value) for e in events] == [(256, 1.0), (512, 2.0), (768, 30.0)]
+
+
 def _numbers(run_dir):
     """train.csv without its clock readings (wall_time, eval_time)."""
     return [r.rsplit(",", 2)[0] for r in (run_dir / "train.csv").read_text().splitlines()]
@@ -124,7 +161,8 @@ def test_three_sigkills_and_resumes_give_the_uninterrupted_run_bit_for_bit(tmp_p
     ours, theirs = (read_policy(d / "policy.pt")["actor"] for d in (run_dir, whole))
     assert ours.keys() == theirs.keys()
     assert all(torch.equal(ours[k], theirs[k]) for k in ours)
-    logged = (run_dir / "logs" / "train" / "scalars" / "updates.csv").read_text().splitlines()
+    (logged,) = run_dir.glob("logs/*/scalars/train/updates.csv")  # one run name, kept on resume
+    logged = logged.read_text().splitlines()
     steps = [int(line.split(",")[0]) for line in logged]
     assert steps == list(range(256, 3073, 256))  # the logger's too: no gap, no duplicate
 

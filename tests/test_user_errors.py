@@ -2,6 +2,7 @@
 nothing written or changed. In-process through ``rlctl.cli.main``, the console script's code."""
 
 import contextlib
+import importlib.util
 import subprocess
 import sys
 
@@ -172,6 +173,16 @@ def held_by_another_process(run_dir):
     finally:
         holder.kill()
         holder.wait()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mlflow") is not None, reason="mlflow installed")
+def test_a_logger_whose_package_is_missing_is_one_line(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    with pytest.raises(SystemExit) as exit_:
+        main(["train", "logger=mlflow", f"hydra.run.dir={run_dir}"])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "\n" not in err and not run_dir.exists()
+    assert "logger.backend='mlflow' is invalid: allowed 'mlflow' once mlflow is installed" in err
 
 
 def test_a_run_directory_that_cannot_be_written_is_one_line(tmp_path, capsys):

@@ -42,6 +42,8 @@ class Run:
     config: dict
     metrics: list[dict]
     train_rows: list[dict] = field(default_factory=list)
+    overridden: set[str] = field(default_factory=set)
+    """Keys set on its command line: a group label keeps them beside ``experiment``."""
 
     @property
     def wall_time(self) -> float | None:
@@ -67,15 +69,14 @@ EXPERIMENT = "experiment"
 so not in config.yaml; it names a group for the keys it determines."""
 
 
-def _experiment(path: Path) -> str | None:
-    overrides = path / ".hydra" / "overrides.yaml"
-    if not overrides.exists():
-        return None
-    for item in OmegaConf.to_container(OmegaConf.load(overrides)) or []:
-        key, _, value = str(item).partition("=")
-        if key.lstrip("+~") == EXPERIMENT:
-            return value
-    return None
+def _overrides(path: Path) -> dict[str, str]:
+    """The run's command-line ``key=value`` overrides (``.hydra/overrides.yaml``)."""
+    file = path / ".hydra" / "overrides.yaml"
+    if not file.exists():
+        return {}
+    items = OmegaConf.to_container(OmegaConf.load(file)) or []
+    pairs = (str(item).partition("=") for item in items)
+    return {key.lstrip("+~"): value for key, _, value in pairs}
 
 
 def _is_run(path: Path) -> bool:
@@ -88,9 +89,9 @@ def load_run(path: Path, root: Path | None) -> Run:
     Raises ``CompareError`` when it holds no metrics.csv (a failed or unfinished job).
     """
     config = _flatten(OmegaConf.to_container(OmegaConf.load(path / ".hydra" / "config.yaml")))
-    experiment = _experiment(path)
-    if experiment is not None:
-        config[EXPERIMENT] = experiment
+    overrides = _overrides(path)
+    if EXPERIMENT in overrides:
+        config[EXPERIMENT] = overrides[EXPERIMENT]
     metrics_file = next(
         (p for p in (path / "eval" / "metrics.csv", path / "metrics.csv") if p.exists()), None
     )
@@ -105,7 +106,7 @@ def load_run(path: Path, root: Path | None) -> Run:
             train_rows = list(csv.DictReader(f))
     run_id = str(path.relative_to(root)) if root and path != root else path.name
     metrics = checked_metrics(metrics_file, config)
-    return Run(path, run_id, config, metrics, train_rows)
+    return Run(path, run_id, config, metrics, train_rows, set(overrides))
 
 
 NUMERIC = ("approach_speed", "final_distance", "zigzags", "steps", "direction_violations")
@@ -205,6 +206,8 @@ def _collapse(keys: list[str], runs: list[Run]) -> list[str]:
             by_experiment[r.config.get(EXPERIMENT)].append(r)
 
         def determined(key: str) -> bool:
+            if any(key in r.overridden for r in runs):  # set by hand, not by the experiment
+                return False
             return all(
                 len({repr(r.config.get(key)) for r in members}) == 1
                 for members in by_experiment.values()

@@ -7,6 +7,15 @@ Entity layout under the episode's ``base`` path::
     map/drone          LineStrips2D, static: path of the drone
     map/heading        Arrows2D, static: drone heading every 10 steps, 500 m long
     map/zigzags        Points2D, static: where a zigzag ends (the metrics' own rule)
+    map/now/{drone,set_point,swarm}  Points2D per step: where each is at the step
+                       scrubbed to (the paths above stay as the trail)
+    frame/path         LineStrips2D, static: the drone relative to its set point in the
+                       swarm frame (m; +x along the swarm's velocity): where weaving shows
+    frame/set_point    Points2D, static: the origin of that frame
+    frame/drone        Points2D per step; frame/heading Arrows2D per step: the drone's
+                       heading relative to the swarm; frame/cone Arrows2D per step: the
+                       constraint's edges (+-90 deg) from the drone, a heading between them
+                       is compliant
     series/distance         Scalars: distance drone to set point (m); each series
                             carries a static SeriesLines (controller colour, name)
     series/speed            Scalars: drone airspeed (m/s)
@@ -14,7 +23,7 @@ Entity layout under the episode's ``base`` path::
     series/who_flew         Scalars, with safeguards only: whose heading was flown at each
                             step (0 = the controller's own, 1 = PROPORTIONAL through the
                             direction rule, 2 = through the convergence rule)
-    events/safeguards  TextLog: a row each time a safeguard flag turns on
+    events/safeguards  TextLog: a row each time a safeguard flag turns on, and off
     events/zone        TextLog: the supervisor's zone, each time it switches
     events/violation   TextLog: a row at each step the direction constraint is broken
 
@@ -34,6 +43,8 @@ HEADING_EVERY = 10
 """Steps between two heading arrows on the map."""
 HEADING_LENGTH = 500.0
 """Length of a heading arrow (m)."""
+FRAME_ARROW = 1000.0
+"""Length of the swarm-frame view's heading and constraint-edge arrows (m)."""
 SAFEGUARD_EVENTS = {
     "safeguard_direction": "direction safeguard on",
     "safeguard_speed": "speed safeguard on",
@@ -84,6 +95,67 @@ def rising_edges(flag: np.ndarray) -> np.ndarray:
     flag = flag.astype(bool)
     previous = np.concatenate(([False], flag[:-1]))
     return np.flatnonzero(flag & ~previous)
+
+
+def falling_edges(flag: np.ndarray) -> np.ndarray:
+    """Rows where a boolean flag is off and was on before: a span's end."""
+    flag = flag.astype(bool)
+    previous = np.concatenate(([False], flag[:-1]))
+    return np.flatnonzero(~flag & previous)
+
+
+def _points(rec, path: str, ep: Episode, positions: np.ndarray, color, radius) -> None:
+    """One point per step on the step/sim_time timelines: scrubbing moves it."""
+    steps = np.arange(len(positions))
+    rec.log(path, rr.Points2D.from_fields(colors=color, radii=radius), static=True)
+    rec.send_columns(
+        path,
+        indexes=ep.time_columns(steps),
+        columns=rr.Points2D.columns(positions=positions.astype(np.float32)).partition(
+            np.ones(len(steps), dtype=np.int32)
+        ),
+    )
+
+
+def log_motion(rec: rr.RecordingStream, base: str, ep: Episode, color) -> None:
+    """Moving drone, set point and swarm on the map; the swarm-frame view of the drone."""
+    now = rr.components.Radius.ui_points(5.0)
+    for name, key, colour in (
+        ("drone", "drone_pos", color),
+        ("set_point", "set_pos", SET_POINT_COLOR),
+        ("swarm", "swarm_pos", SWARM_COLOR),
+    ):
+        _points(rec, f"{base}/map/now/{name}", ep, ep.get(key), colour, now)
+    rel_heading = ep.get("rel_heading")
+    swarm_heading = ep.get("drone_heading") - rel_heading
+    gap = ep.get("drone_pos") - ep.get("set_pos")
+    c, s = np.cos(swarm_heading), np.sin(swarm_heading)
+    rel = np.stack((c * gap[:, 0] + s * gap[:, 1], c * gap[:, 1] - s * gap[:, 0]), -1)
+    rel = rel.astype(np.float32)
+    strip = rr.LineStrips2D([rel], colors=color, radii=LINE_RADIUS)
+    rec.log(f"{base}/frame/path", strip, static=True)
+    origin = rr.Points2D([[0.0, 0.0]], colors=SET_POINT_COLOR, radii=now, labels=["set point"])
+    rec.log(f"{base}/frame/set_point", origin, static=True)
+    _points(rec, f"{base}/frame/drone", ep, rel, color, now)
+    steps = np.arange(len(rel))
+    arrows = {
+        "heading": (np.stack((np.cos(rel_heading), np.sin(rel_heading)), -1), color),
+        "cone": (None, SWARM_COLOR),
+    }
+    for name, (unit, colour) in arrows.items():
+        if unit is None:  # the two edges of the compliant half-plane, at +-90 deg
+            unit = np.tile([[0.0, 1.0], [0.0, -1.0]], (len(rel), 1))
+            origins, per_step = np.repeat(rel, 2, axis=0), 2
+        else:
+            origins, per_step = rel, 1
+        rec.log(f"{base}/frame/{name}", rr.Arrows2D.from_fields(colors=colour), static=True)
+        rec.send_columns(
+            f"{base}/frame/{name}",
+            indexes=ep.time_columns(steps),
+            columns=rr.Arrows2D.columns(
+                origins=origins, vectors=(FRAME_ARROW * unit).astype(np.float32)
+            ).partition(np.full(len(steps), per_step, dtype=np.int32)),
+        )
 
 
 def log_map(rec: rr.RecordingStream, base: str, ep: Episode, color) -> None:
@@ -164,9 +236,10 @@ def log_events(
     steps, text = [], []
     for key, what in SAFEGUARD_EVENTS.items():
         if key in ep.traces and ep.length > 0:
-            on = rising_edges(ep.get(key, ep.length))
-            steps.append(on)
-            text.extend([what] * len(on))
+            flag = ep.get(key, ep.length)
+            on, off = rising_edges(flag), falling_edges(flag)
+            steps += [on, off]
+            text += [what] * len(on) + [what.replace(" on", " off")] * len(off)
     if text:
         at = np.concatenate(steps)
         order = np.argsort(at, kind="stable")
@@ -198,5 +271,6 @@ def log_episode(
 ) -> None:
     """The three parts of one episode under ``base``."""
     log_map(rec, base, ep, color)
+    log_motion(rec, base, ep, color)
     log_series(rec, base, ep, color, label)
     log_events(rec, base, ep, zone_names)

@@ -62,7 +62,13 @@ def blueprint(episodes: list[str]) -> rrb.Blueprint:
     ]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(name="map (north up)", contents=contents("map/**")),
+            rrb.Vertical(
+                rrb.Spatial2DView(name="map (north up)", contents=contents("map/**")),
+                rrb.Spatial2DView(
+                    name="swarm frame: drone - set point (m, swarm flies to +x)",
+                    contents=contents("frame/**"),
+                ),
+            ),
             rrb.Vertical(
                 *plots,
                 rrb.Tabs(

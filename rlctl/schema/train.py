@@ -257,6 +257,14 @@ def validate_train(cfg: TrainConfig) -> None:
         cfg.logger.backend,
         ", ".join(LOGGER_BACKENDS),
     )
+    package = LOGGER_BACKENDS[cfg.logger.backend]
+    require(
+        package is None or importlib.util.find_spec(package) is not None,
+        "logger.backend",
+        cfg.logger.backend,
+        f"{cfg.logger.backend!r} once {package} is installed "
+        f"(pip install -e '.[{cfg.logger.backend}]'), or csv",
+    )
     require(cfg.checkpoint_interval >= 1, "checkpoint_interval", cfg.checkpoint_interval, ">= 1")
     validate_device(cfg.device)
     require(
@@ -304,7 +312,8 @@ def _validate_collector(c: CollectorSpec) -> None:
 
 
 ACTIVATIONS = ("relu", "tanh", "elu")
-LOGGER_BACKENDS = ("csv", "tensorboard", "wandb", "mlflow")
+LOGGER_BACKENDS = {"csv": None, "tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "mlflow"}
+"""``logger.backend`` -> the package its TorchRL logger imports (None: built in)."""
 COLLECTOR_BACKENDS = ("local", "ray")
 
 

@@ -30,7 +30,7 @@ from rlctl.train import checkpoint as ckpt
 from rlctl.train import in_flight
 from rlctl.train.algorithm import make_algorithm
 from rlctl.train.builders import make_collector, make_train_env
-from rlctl.train.log import TrainCsv, fmt
+from rlctl.train.log import TrainCsv, fmt, hyperparameters, run_name
 
 
 @dataclass
@@ -70,7 +70,13 @@ class Trainer:
         self.resumed = self._resume()
         fields = ["frames", "updates", *self.algo.metric_keys, *TrainCsv.TAIL_FIELDS]
         resumed_frames = self.state.frames if self.resumed else None
-        self.log = TrainCsv(run_dir / "train.csv", resumed_frames, fields, cfg.logger.backend)
+        logging = {
+            "backend": cfg.logger.backend,
+            "run_name": run_name(run_dir, cfg.variant.name, cfg.algo.name, cfg.seed),
+            "hparams": hyperparameters(self.config_yaml),
+            "scenarios": cfg.eval.scenarios,
+        }
+        self.log = TrainCsv(run_dir / "train.csv", resumed_frames, fields, logging)
 
     def _resume(self) -> bool:
         cfg = self.cfg
@@ -155,12 +161,14 @@ class Trainer:
         if finished.numel():
             row["episode_reward"] = fmt(sum(finished.tolist()) / finished.numel())
         last = s.frames >= cfg.collector.total_frames
+        evals = None
         if s.frames >= self._next_eval or last:
             self._next_eval += cfg.eval.interval_frames
-            row.update(self._periodic_eval())
+            columns, evals = self._periodic_eval()
+            row.update(columns)
         row["wall_time"] = fmt(time.perf_counter() - self._start)
         row["eval_time"] = fmt(s.eval_time)  # of wall_time, spent in periodic evals
-        self.log.append(row)
+        self.log.append(row, evals)
         collector.update_policy_weights_()
         bar.update(n)
         rate = (s.updates - updates_before) / max(time.perf_counter() - t0, 1e-9)
@@ -169,8 +177,9 @@ class Trainer:
             self._next_ckpt += cfg.checkpoint_interval
             self._checkpoint(collector)
 
-    def _periodic_eval(self) -> dict:
-        """Evaluate the deterministic actor; keep it as ``best_policy.pt`` if it is the best."""
+    def _periodic_eval(self) -> tuple[dict, dict]:
+        """Evaluate the deterministic actor; keep it as ``best_policy.pt`` if it is the best
+        on the first scenario. (train.csv columns of that one, every scenario's summary)."""
         cfg, s = self.cfg, self.state
         t_eval = time.perf_counter()
         result = evaluate_actor(cfg, self.actor, cfg.eval.scenarios, cfg.eval.episodes)
@@ -182,11 +191,12 @@ class Trainer:
         if score > s.best:
             s.best = score
             self._save_policy(self.run_dir / "best_policy.pt", {"frames": s.frames, "eval": result})
-        return {
+        columns = {
             "eval_scenario": head,
             "eval_approach_speed": fmt(speed),
             "eval_compliant": int(result[head]["compliant"]),
         }
+        return columns, result
 
     def _checkpoint(self, collector) -> None:
         s = self.state
