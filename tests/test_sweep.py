@@ -191,7 +191,23 @@ def test_view_finds_recordings_and_a_headless_screenshot_is_not_blank(sweep, tmp
     files = recordings(sweep / "0")
     assert any(f.name == "eval.rrd" for f in files)
     assert viewer_command(files, web=True)[3:6] == ["--web-viewer", "--bind", "127.0.0.1"]
-    shot = screenshot([sweep / "0" / "eval" / "eval.rrd"], tmp_path / "shot.png", port=9931)
+    eval_rrd = [sweep / "0" / "eval" / "eval.rrd"]
+    shot = screenshot(eval_rrd, tmp_path / "shot.png", port=9931, at=("step", 20))
     image = np.asarray(Image.open(shot).convert("RGB"))
     assert image.shape[0] > 100 and image.std() > 5
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
+    with pytest.raises(SystemExit, match="--at nowhere=3: .*no timeline"):
+        screenshot(eval_rrd, tmp_path / "bad.png", port=9932, at=("nowhere", 3))
+
+
+def test_view_without_a_graphics_driver_says_what_to_install(monkeypatch, tmp_path):
+    from rerun.experimental import ViewerClient
+
+    from rlctl.apps.view import screenshot
+
+    def no_driver(**kwargs):
+        raise ConnectionError("viewer exited: panicked at 'no adapter'")
+
+    monkeypatch.setattr(ViewerClient, "spawn", no_driver)
+    with pytest.raises(SystemExit, match="apt-get install mesa-vulkan-drivers"):
+        screenshot([tmp_path / "eval.rrd"], tmp_path / "shot.png")
