@@ -168,7 +168,11 @@ def test_cli_discretize_eval_analyze_export(tmp_path):
         assert (tmp_path / "a" / name).stat().st_size > 0
     schema = RrdReader(tmp_path / "a" / "analysis.rrd").store().schema()
     paths = set(map(str, schema.entity_paths()))
-    for entity in ("/analysis/speed", "/analysis/field/chosen", "/analysis/field/flags/symmetry"):
+    for entity in (
+        "/analysis/maps/speed/image",
+        "/analysis/field/chosen",
+        "/analysis/field/flags/symmetry",
+    ):
         assert entity in paths
     assert "Index(timeline:heading_deg)" in map(str, schema.index_columns())  # degrees
     ex = _run("export-c", f"grid={grid}", f"hydra.run.dir={tmp_path}/c", cwd=ROOT)

@@ -3,9 +3,13 @@
 Layout (timeline ``heading_deg``, as in ``certificate.rrd``: each slice at its drone
 heading relative to the swarm in whole degrees, so scrubbing reads -180 ... 175):
 
-- ``/analysis/speed`` - chosen speed, a ``Tensor`` with value range [v_min, v_max];
-- ``/analysis/best_closing`` - best compliant closing speed (static ``Tensor``);
-- ``/analysis/closing_share`` - command closing speed / best, a ``Tensor`` in [-1, 1];
+- ``/analysis/maps/speed/image`` - chosen speed, a ``DepthImage`` (m/s, Viridis over
+  [v_min, v_max]: hovering a cell reads its value);
+- ``/analysis/maps/best_closing/image`` - best compliant closing speed (static, m/s);
+- ``/analysis/maps/closing_share/image`` - command closing speed / best, an RGB ``Image``
+  coloured as on the PNG charts (red -1 ... green +1);
+- every map and certificate image sits on the grid in km, north up (a static transform:
+  pixel -> cell centre), as the heading field does;
 - ``/analysis/field/drone`` (grey) and ``/analysis/field/chosen`` ``Arrows2D`` in km, set
   position ``/analysis/field/set_position``; ``/analysis/field/flags/<check>`` boxes around
   the cells each consistency check flags;
@@ -13,7 +17,7 @@ heading relative to the swarm in whole degrees, so scrubbing reads -180 ... 175)
   ``rlctl certify`` on the slice (proven green, refuted red, unknown grey, n/a white);
 - ``/analysis/slice`` - the slice's heading as text; ``/analysis/report`` - consistency.md.
 
-Tensor rows run from +y (top) to -y, columns from -x to +x, as on the PNG charts.
+Image rows run from +y (top) to -y, columns from -x to +x, as on the PNG charts.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from rlctl.analysis.consistency import CHECKS, GridAnalysis
+from rlctl.output.figures import plt
 from rlctl.output.recording import NORTH_UP, open_recording
 from rlctl.schema.certify import verdict_rgb
 
@@ -36,6 +41,27 @@ FLAG_COLORS = {
     "direction": (0, 0, 0),
 }
 TIMELINE = "heading_deg"
+MAPS = {
+    "speed": "chosen speed (m/s)",
+    "closing_share": "share of best closing",
+    "best_closing": "best closing speed (m/s)",
+}
+
+
+def _place_in_km(rec, path: str, spec) -> None:
+    """Static: ``path`` north up, and the pixels of ``path/image`` on the grid's cell
+    centres in km (pixel (u, v) -> x = (u - nx) dx, y = (ny - v) dy)."""
+    nx, ny = spec.half_counts
+    dx, dy = spec.dx / 1000, spec.dy / 1000
+    rec.log(path, NORTH_UP, static=True)
+    corner = [-(nx + 0.5) * dx, (ny + 0.5) * dy, 0.0]
+    rec.log(f"{path}/image", rr.Transform3D(translation=corner, scale=[dx, -dy, 1.0]), static=True)
+
+
+def _share_rgb(share: np.ndarray) -> np.ndarray:
+    """Closing share in [-1, 1] as RGB, the PNG charts' colour map."""
+    rgb = plt.get_cmap("RdYlGn")((np.clip(share, -1, 1) + 1) / 2)[..., :3]
+    return (255 * rgb).astype(np.uint8)
 
 
 def _image(values) -> np.ndarray:
@@ -43,23 +69,25 @@ def _image(values) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(values)[:, ::-1].T)
 
 
+def _north_up_view(name: str, path: str) -> rrb.Spatial2DView:
+    """A 2D view of ``path``'s entities in the frame of ``/analysis``: a view draws in its
+    origin's own frame, so the north-up mirror logged at ``path`` applies only from above."""
+    return rrb.Spatial2DView(name=name, origin="/analysis", contents=[f"+ {path}/**"])
+
+
 def analysis_blueprint(certified: list[str] = ()) -> rrb.Blueprint:
     """Heading field on the left, the maps in the middle (and the certificate's verdicts in
     tabs, when given), the report on the right."""
     maps = [
-        rrb.TensorView(name="chosen speed (m/s)", origin="/analysis/speed"),
-        rrb.TensorView(name="share of best closing", origin="/analysis/closing_share"),
-        rrb.TensorView(name="best closing speed (m/s)", origin="/analysis/best_closing"),
+        _north_up_view(f"{title} (km, north up)", f"/analysis/maps/{name}")
+        for name, title in MAPS.items()
     ]
     if certified:
-        views = [
-            rrb.Spatial2DView(name=f"certified: {n}", origin=f"/analysis/certificate/{n}")
-            for n in certified
-        ]
+        views = [_north_up_view(f"certified: {n}", f"/analysis/certificate/{n}") for n in certified]
         maps.append(rrb.Tabs(*views))
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(name="heading field (km, north up)", origin="/analysis/field"),
+            _north_up_view("heading field (km, north up)", "/analysis/field"),
             rrb.Vertical(*maps),
             rrb.TextDocumentView(name="consistency", origin="/analysis/report"),
             column_shares=[3, 2, 2],
@@ -82,12 +110,12 @@ def _log_static(rec, a: GridAnalysis, report_md: str) -> None:
         rr.Points2D([[0.0, 0.0]], radii=0.3, colors=(0, 0, 0), labels=["set position"]),
         static=True,
     )
-    best = _image(a.best_closing.numpy())
-    rec.log(
-        "/analysis/best_closing",
-        rr.Tensor(best, dim_names=["y", "x"], value_range=(float(best.min()), float(best.max()))),
-        static=True,
-    )
+    for name in MAPS:
+        _place_in_km(rec, f"/analysis/maps/{name}", a.spec)
+    best = _image(a.best_closing.numpy()).astype(np.float32)
+    best_range = (float(best.min()), float(best.max()))
+    depth = rr.DepthImage(best, meter=1.0, colormap="Viridis", depth_range=best_range)
+    rec.log("/analysis/maps/best_closing/image", depth, static=True)
 
 
 def _log_slice(rec, a: GridAnalysis, k: int, own: float, share: np.ndarray, geometry) -> None:
@@ -98,13 +126,11 @@ def _log_slice(rec, a: GridAnalysis, k: int, own: float, share: np.ndarray, geom
         "/analysis/slice",
         rr.TextLog(f"drone heading {math.degrees(own):+.1f} deg relative to the swarm"),
     )
-    speed = _image(a.speed[:, :, k].numpy())
+    speed = _image(a.speed[:, :, k].numpy()).astype(np.float32)
     range_ = (a.limits.v_min, a.limits.v_max)
-    rec.log("/analysis/speed", rr.Tensor(speed, dim_names=["y", "x"], value_range=range_))
-    rec.log(
-        "/analysis/closing_share",
-        rr.Tensor(_image(share[:, :, k]), dim_names=["y", "x"], value_range=(-1.0, 1.0)),
-    )
+    depth = rr.DepthImage(speed, meter=1.0, colormap="Viridis", depth_range=range_)
+    rec.log("/analysis/maps/speed/image", depth)
+    rec.log("/analysis/maps/closing_share/image", rr.Image(_share_rgb(_image(share[:, :, k]))))
     own_vec = np.tile([math.cos(own) * length, math.sin(own) * length], (len(origins), 1))
     rec.log(
         "/analysis/field/drone",
@@ -148,8 +174,10 @@ def write_analysis_recording(
     share = (a.closing / a.best_closing[..., None].clamp_min(1e-6)).clamp(-1, 1).numpy()
     with open_recording(path, run_id, analysis_blueprint(list(certificate))) as rec:
         _log_static(rec, a, report_md)
+        for name in certificate:
+            _place_in_km(rec, f"/analysis/certificate/{name}", a.spec)
         for k, own in enumerate(theta):
             _log_slice(rec, a, k, float(own), share, (origins, length, half))
             for name, status in certificate.items():
                 image = _verdict_image(status[:, :, k].numpy())
-                rec.log(f"/analysis/certificate/{name}", rr.Image(image))
+                rec.log(f"/analysis/certificate/{name}/image", rr.Image(image))
