@@ -95,7 +95,7 @@ def test_compare_groups_by_variant_and_matches_the_runs(sweep):
     assert {"/runs/0/learning/eval_approach_speed", "/runs/3/learning/eval_approach_speed"} <= paths
     assert any(p.startswith("/runs/2/trajectories/spawn_ahead/rl/ep0/") for p in paths)
     listed = [q for view in blueprint_queries(out / "compare.rrd") for q in view]
-    listed = [q.removeprefix("+ ") for q in listed if q != "$origin/**"]
+    listed = [q.removeprefix("+ ") for q in listed if q not in ("$origin/**", "+ /runs/**")]
     curves = {p for p in paths if "/learning/" in p}
     assert listed and set(listed) == curves  # every curve listed, no panel empty on open
     assert (out / "compare.png").stat().st_size > 0

@@ -56,7 +56,8 @@ def compare_blueprint(curves: dict[str, list[str]]) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(*views),
-            rrb.Spatial2DView(name="example trajectories", origin="/runs"),
+            # from the root: a view does not apply the north-up mirror at its own origin
+            rrb.Spatial2DView(name="example trajectories (north up)", contents=["+ /runs/**"]),
         ),
         rrb.TimePanel(timeline="frames"),
         collapse_panels=False,
