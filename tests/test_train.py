@@ -121,7 +121,7 @@ def test_a_resumed_tensorboard_log_shows_each_frame_count_once(tmp_path):
 
     from rlctl.train.log import TrainCsv
 
-    logging = {"backend": "tensorboard", "run_name": "r", "hparams": {"a": 1}, "scenarios": []}
+    logging = {"backend": "tensorboard", "run_name": "r", "hparams": {"a": 1}}
     first = TrainCsv(tmp_path / "train.csv", None, ["frames", "updates"], logging)
     for frames, updates in ((256, 1), (512, 2), (768, 3)):  # killed after 768, checkpoint 512
         first.append({"frames": frames, "updates": updates})

@@ -38,6 +38,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
+import torch
+
+from rlctl.sim.physics import rotate
 
 HEADING_EVERY = 10
 """Steps between two heading arrows on the map."""
@@ -104,17 +107,13 @@ def falling_edges(flag: np.ndarray) -> np.ndarray:
     return np.flatnonzero(~flag & previous)
 
 
-def _points(rec, path: str, ep: Episode, positions: np.ndarray, color, radius) -> None:
-    """One point per step on the step/sim_time timelines: scrubbing moves it."""
-    steps = np.arange(len(positions))
-    rec.log(path, rr.Points2D.from_fields(colors=color, radii=radius), static=True)
-    rec.send_columns(
-        path,
-        indexes=ep.time_columns(steps),
-        columns=rr.Points2D.columns(positions=positions.astype(np.float32)).partition(
-            np.ones(len(steps), dtype=np.int32)
-        ),
-    )
+def _per_step(rec, path: str, ep: Episode, style, columns, per_step: int = 1) -> None:
+    """``per_step`` instances per step on the step/sim_time timelines (scrubbing moves
+    them), drawn in the static ``style``."""
+    steps = np.arange(ep.length + 1)
+    rec.log(path, style, static=True)
+    lengths = np.full(len(steps), per_step, dtype=np.int32)
+    rec.send_columns(path, indexes=ep.time_columns(steps), columns=columns.partition(lengths))
 
 
 def log_motion(rec: rr.RecordingStream, base: str, ep: Episode, color) -> None:
@@ -125,37 +124,27 @@ def log_motion(rec: rr.RecordingStream, base: str, ep: Episode, color) -> None:
         ("set_point", "set_pos", SET_POINT_COLOR),
         ("swarm", "swarm_pos", SWARM_COLOR),
     ):
-        _points(rec, f"{base}/map/now/{name}", ep, ep.get(key), colour, now)
+        positions = rr.Points2D.columns(positions=ep.get(key).astype(np.float32))
+        style = rr.Points2D.from_fields(colors=colour, radii=now)
+        _per_step(rec, f"{base}/map/now/{name}", ep, style, positions)
     rel_heading = ep.get("rel_heading")
-    swarm_heading = ep.get("drone_heading") - rel_heading
-    gap = ep.get("drone_pos") - ep.get("set_pos")
-    c, s = np.cos(swarm_heading), np.sin(swarm_heading)
-    rel = np.stack((c * gap[:, 0] + s * gap[:, 1], c * gap[:, 1] - s * gap[:, 0]), -1)
-    rel = rel.astype(np.float32)
+    swarm_heading = torch.from_numpy(ep.get("drone_heading") - rel_heading)
+    gap = torch.from_numpy(ep.get("drone_pos") - ep.get("set_pos"))
+    rel = rotate(gap, -swarm_heading).numpy().astype(np.float32)  # into the swarm frame
     strip = rr.LineStrips2D([rel], colors=color, radii=LINE_RADIUS)
     rec.log(f"{base}/frame/path", strip, static=True)
     origin = rr.Points2D([[0.0, 0.0]], colors=SET_POINT_COLOR, radii=now, labels=["set point"])
     rec.log(f"{base}/frame/set_point", origin, static=True)
-    _points(rec, f"{base}/frame/drone", ep, rel, color, now)
-    steps = np.arange(len(rel))
-    arrows = {
-        "heading": (np.stack((np.cos(rel_heading), np.sin(rel_heading)), -1), color),
-        "cone": (None, SWARM_COLOR),
-    }
-    for name, (unit, colour) in arrows.items():
-        if unit is None:  # the two edges of the compliant half-plane, at +-90 deg
-            unit = np.tile([[0.0, 1.0], [0.0, -1.0]], (len(rel), 1))
-            origins, per_step = np.repeat(rel, 2, axis=0), 2
-        else:
-            origins, per_step = rel, 1
-        rec.log(f"{base}/frame/{name}", rr.Arrows2D.from_fields(colors=colour), static=True)
-        rec.send_columns(
-            f"{base}/frame/{name}",
-            indexes=ep.time_columns(steps),
-            columns=rr.Arrows2D.columns(
-                origins=origins, vectors=(FRAME_ARROW * unit).astype(np.float32)
-            ).partition(np.full(len(steps), per_step, dtype=np.int32)),
-        )
+    style = rr.Points2D.from_fields(colors=color, radii=now)
+    _per_step(rec, f"{base}/frame/drone", ep, style, rr.Points2D.columns(positions=rel))
+    heading = FRAME_ARROW * np.stack((np.cos(rel_heading), np.sin(rel_heading)), -1)
+    arrows = rr.Arrows2D.columns(origins=rel, vectors=heading.astype(np.float32))
+    _per_step(rec, f"{base}/frame/heading", ep, rr.Arrows2D.from_fields(colors=color), arrows)
+    # the two edges of the compliant half-plane, +-90 deg from the swarm's velocity
+    edges = np.tile([[0.0, FRAME_ARROW], [0.0, -FRAME_ARROW]], (len(rel), 1)).astype(np.float32)
+    cone = rr.Arrows2D.columns(origins=np.repeat(rel, 2, axis=0), vectors=edges)
+    style = rr.Arrows2D.from_fields(colors=SWARM_COLOR)
+    _per_step(rec, f"{base}/frame/cone", ep, style, cone, per_step=2)
 
 
 def log_map(rec: rr.RecordingStream, base: str, ep: Episode, color) -> None:

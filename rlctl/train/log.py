@@ -37,13 +37,10 @@ class TrainCsv:
     """Columns after ``frames, updates`` and the algorithm's metrics."""
 
     def __init__(self, path: Path, resume_frames: int | None, fields: list[str], logging: dict):
-        """``logging``: ``backend``, ``run_name``, ``hparams`` (flat), ``scenarios`` (eval)."""
+        """``logging``: ``backend``, ``run_name``, ``hparams`` (flat)."""
         self.path, self.fields = path, fields
         backend, name = logging["backend"], logging["run_name"]
         folder = path.parent / "logs" / name / "scalars"
-        if backend == "csv":  # TorchRL's CSV logger opens <tag>.csv: "/" in a tag needs dirs
-            for sub in ("train", "time", *(f"eval/{s}" for s in logging["scenarios"])):
-                (folder / sub).mkdir(parents=True, exist_ok=True)
         self.logger = get_logger(
             backend, logger_name=str(path.parent / "logs"), experiment_name=name
         )

@@ -74,7 +74,6 @@ class Trainer:
             "backend": cfg.logger.backend,
             "run_name": run_name(run_dir, cfg.variant.name, cfg.algo.name, cfg.seed),
             "hparams": hyperparameters(self.config_yaml),
-            "scenarios": cfg.eval.scenarios,
         }
         self.log = TrainCsv(run_dir / "train.csv", resumed_frames, fields, logging)
 
