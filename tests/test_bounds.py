@@ -6,43 +6,15 @@ import math
 
 import pytest
 import torch
-from tensordict.nn import TensorDictModule
-from torch import nn
 
 from rlctl.envs.build import make_env
 from rlctl.evaluate.runner import run_episodes
 from rlctl.policies.registry import ControllerContext, make_controller
-from rlctl.sim.physics import normalize_command
 
 from .conftest import eval_config
+from .planted import planted_policy
 
 CFG = eval_config()
-
-
-class Weave(nn.Module):
-    """A planted strong strategy: behind or abeam the set point, head for it as
-    PROPORTIONAL would but at full speed; ahead of it, weave at the cone edge at v_min,
-    switching side when the lateral offset exceeds ``amplitude``."""
-
-    def __init__(self, limits, edge_deg: float = 89.0, amplitude: float = 300.0):
-        super().__init__()
-        self.limits, self.edge, self.amplitude = limits, math.radians(edge_deg), amplitude
-        self.side = None
-
-    def forward(self, rel_pos, rel_heading, speed, set_velocity):
-        lim = self.limits
-        if self.side is None or self.side.shape != speed.shape:
-            self.side = torch.where(rel_pos[:, 1] > 0, -1.0, 1.0)
-        y = rel_pos[:, 1]
-        self.side = torch.where(y > self.amplitude, -1.0, self.side)
-        self.side = torch.where(y < -self.amplitude, 1.0, self.side)
-        ahead = rel_pos[:, 0] > 0
-        aim = torch.atan2(-rel_pos[:, 1], -rel_pos[:, 0]).clamp(-self.edge, self.edge)
-        heading = torch.where(ahead, self.side * self.edge, aim)
-        cmd = torch.where(
-            ahead, torch.full_like(speed, lim.v_min), torch.full_like(speed, lim.v_max)
-        )
-        return normalize_command(heading, cmd, lim)
 
 
 def _episodes(scenario: str, policy, n: int = 64, seed: int = 3):
@@ -53,10 +25,7 @@ def _episodes(scenario: str, policy, n: int = 64, seed: int = 3):
 def _controller(name: str, scenario: str):
     ctx = ControllerContext(CFG.env.limits(), CFG.control, CFG.safeguards, optimal=CFG.optimal)
     if name == "weave":
-        module = Weave(ctx.limits)
-        return TensorDictModule(
-            module, in_keys=["rel_pos", "rel_heading", "speed", "set_velocity"], out_keys=["action"]
-        )
+        return planted_policy("weave", ctx.limits, ctx.control, 0.0)
     return make_controller(name, ctx, 7, CFG.scenario[scenario])
 
 
@@ -88,7 +57,7 @@ def test_a_compliant_pursuit_joins_no_sooner_than_the_bound():
     assert (behind["time_to_join"] < behind["time_bound"]).any()
 
 
-def test_the_reference_never_beats_the_bound():
+def test_the_mpc_never_beats_the_bound():
     for scenario in ("spawn_ahead", "catch_up"):
         m = _episodes(scenario, _controller("optimal", scenario), n=24)
         ok = m["success"] & m["compliant"]
@@ -110,17 +79,6 @@ def test_straight_swarm_bound_is_the_closed_form(along, closing):
     exact = (abs(along) - sc.end_distance) / rate
     assert torch.all(bound >= exact - 1e-3)
     assert torch.all(bound <= math.ceil(exact) + lim.dt)
-
-
-@pytest.mark.slow  # the sampling MPC over 3 x 24 episodes
-def test_the_reference_beats_a_planted_weave_on_average():
-    """The upper side of the bracket against a planted strong strategy (per episode the
-    weave still wins some full_trajectory episodes: the reference is not the limit)."""
-    for scenario in ("spawn_ahead", "catch_up", "full_trajectory"):
-        weave = _episodes(scenario, _controller("weave", scenario), n=24)
-        best = _episodes(scenario, _controller("optimal", scenario), n=24)
-        assert best["compliant"].all() and best["success"].all()
-        assert best["approach_speed"].mean() >= weave["approach_speed"].mean()
 
 
 def test_a_time_limit_no_controller_can_meet_is_reported(tmp_path, capsys):

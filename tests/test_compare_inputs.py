@@ -6,7 +6,7 @@ from rlctl.compare.runs import CompareError, discover, group_runs
 from rlctl.compare.table import ALL_GROUPS, comparison_rows
 from rlctl.evaluate.report import CSV_COLUMNS
 
-ROW = "spawn_ahead,proportional,{i},0,53.2,1,300,0,1,1400,0,300,0,1,0,0,0,,12000,80,0"
+ROW = "spawn_ahead,proportional,proportional,{i},0,53.2,1,300,0,1,1400,0,300,0,1,0,0,0,,12000,80,0"
 
 
 def _run(path, rows: list[str], episodes=2):

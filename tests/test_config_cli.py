@@ -79,7 +79,7 @@ def test_cli_writes_the_run_directory(tmp_path):
     assert made_by["packages"]["torchrl"] and made_by["host"]
     header = (out / "metrics.csv").read_text().splitlines()[0]
     assert header == (
-        "scenario,controller,episode,seed,approach_speed,success,time_to_join,"
+        "scenario,controller,flown_by,episode,seed,approach_speed,success,time_to_join,"
         "direction_violations,compliant,final_distance,zigzags,steps,out_of_grid,"
         "own_share,direction_share,convergence_share,speed_share,rl_zone_share,"
         "start_distance,time_bound,turns_seen"

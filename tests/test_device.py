@@ -33,6 +33,7 @@ CONTROLLERS = [
     "random+safeguards",
     "rl",
     "optimal",
+    "intercept",
     "grid",
     "supervised",
 ]

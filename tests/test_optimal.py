@@ -1,4 +1,5 @@
-"""The reference: compliant (tight turns included), at least PROPORTIONAL, within the bounds."""
+"""The sampling MPC: compliant (tight turns included), at least PROPORTIONAL, within the
+bounds, and joining by the scenario's own test (distance and speed tolerance)."""
 
 import math
 
@@ -16,7 +17,7 @@ from .conftest import eval_config
 def test_optimal_respects_and_approaches_the_analytic_bounds():
     cfg = eval_config(
         "controllers=[optimal,proportional]",
-        "scenarios=[catch_up,spawn_ahead,turning]",
+        "scenarios=[catch_up,spawn_ahead,turning,train]",
         "episodes=16",
         "batch_size=16",
         "record.episodes=0",
@@ -39,3 +40,7 @@ def test_optimal_respects_and_approaches_the_analytic_bounds():
     turning = s["turning"]["optimal"]  # turns at the tightest radius the validator accepts
     assert turning["compliant"] and turning["success_rate"] == 1.0
     assert turning["mean_approach_speed"] > s["turning"]["proportional"]["mean_approach_speed"]
+    # train also asks for the swarm's velocity within 5 %: a plan that only reached the
+    # distance used to count as joined, and the MPC joined 14 % of train episodes
+    train = s["train"]["optimal"]
+    assert train["compliant"] and train["success_rate"] == 1.0

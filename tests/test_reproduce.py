@@ -38,6 +38,6 @@ def test_quick_reproduction_writes_every_table_into_its_run_dir(tmp_path):
     spawn = text.split("### Spawn ahead")[1].split("###")[0]
     ratio_row = next(line for line in spawn.splitlines() if line.startswith("| ours / PROP"))
     assert ratio_row.split("|")[3].strip() == "1.00"  # PROPORTIONAL (2nd column) vs itself
-    assert "SUPERVISED RL" in text and "optimal (reference)" in text
+    assert "SUPERVISED RL" in text and "reference (best known)" in text and "flown by" in text
     after = published.read_bytes() if published.exists() else None
     assert after == before  # the quick form never overwrites the published results

@@ -26,6 +26,11 @@ CASES = [
     (["eval", "controllers=[magic]"], "controllers='magic' is invalid: allowed one of"),
     (["eval", "controllers=[]"], "controllers=[] is invalid: allowed a non-empty list"),
     (["eval", "controllers=[optimal+safeguards]"], "controllers='optimal+safeguards'"),
+    (
+        ["eval", "controllers=[reference]", "reference_members=[rl]"],
+        "reference_members='rl' is invalid: allowed one of",
+    ),
+    (["eval", "controllers=[reference]", "reference_members=[]"], "reference_members=[] is"),
     (["eval", "controllers=[rl]", "policy=null"], "policy=None is invalid: allowed a policy file"),
     (["eval", "controllers=[rl]", "policy=/no/such.pt"], "/no/such.pt: no such file"),
     (["eval", "controllers=[grid]", f"grid={POLICY}"], "format 'rlctl-policy-1', expected"),

@@ -3,7 +3,8 @@
 One batched evaluation of every controller the tables need on the five test scenarios,
 one 2000-episode spawn-ahead run for the worst-case table, then ``paper.md``: our numbers
 beside the paper's, the ratios to PROPORTIONAL (comparable across parameter sets), each
-controller as a fraction of the ``optimal`` reference, and whether our ordering agrees.
+controller as a fraction of the ``reference`` (per episode, the best of the sampling MPC,
+INTERCEPT and the laws), and whether our ordering agrees.
 ``quick=true`` (or ``--quick``) runs a few episodes per table, for CI.
 """
 
@@ -52,37 +53,54 @@ NAMES = {
     "proportional_paper": "PROPORTIONAL γ=0.01",
     "proportional+safeguards": "PROPORTIONAL + safeguards",
     "pursuit": "PURSUIT",
-    "optimal": "optimal (reference)",
+    "intercept": "INTERCEPT",
+    "intercept_axis": "INTERCEPT (axis aim)",
+    "optimal": "MPC",
+    "reference": "reference (best known)",
 }
-BASELINES = ["proportional", "proportional_paper", "proportional+safeguards", "pursuit"]
+BASELINES = [
+    "proportional",
+    "proportional_paper",
+    "proportional+safeguards",
+    "pursuit",
+    "intercept",
+]
 TABLES = [
-    ("Catch-up", "catch_up", ["rl", *BASELINES, "optimal"]),
-    ("Spawn ahead", "spawn_ahead", ["rl", *BASELINES, "optimal"]),
+    ("Catch-up", "catch_up", ["rl", *BASELINES, "reference"]),
+    ("Spawn ahead", "spawn_ahead", ["rl", *BASELINES, "reference"]),
     ("CONT. RL vs DISCRETE RL (spawn ahead)", "spawn_ahead", ["rl", "grid"]),
     (
         "Safeguards (spawn ahead)",
         "spawn_ahead",
-        ["rl", "proportional", "grid", "grid+safeguards", "random+safeguards", "optimal"],
+        [
+            "rl",
+            "proportional",
+            "grid",
+            "grid+safeguards",
+            "random+safeguards",
+            "intercept",
+            "reference",
+        ],
     ),
     (
         "Generalization (full trajectory)",
         "full_trajectory",
-        ["rl", "supervised", *BASELINES[:3], "optimal"],
+        ["rl", "supervised", *BASELINES[:3], "intercept", "reference"],
     ),
     (
         "Tight turns (beyond the paper)",
         "turning",
-        ["rl", "supervised", "grid+safeguards", *BASELINES[:3], "optimal"],
+        ["rl", "supervised", "grid+safeguards", *BASELINES[:3], "intercept", "reference"],
     ),
 ]
 WHY = {
     ("pursuit", "catch_up"): "PROPORTIONAL runs at the gain tuned on `train` (γ = 0.3), "
-    "which flies the catch-up at the physical limit (its lower bound / time to join equals "
-    "`optimal`'s); at the paper-style γ = 0.01 (column PROPORTIONAL γ=0.01) it is slower "
-    "than PURSUIT, as the paper's PROPORTIONAL was.",
+    "which flies the catch-up at the physical limit (its lower bound / time to join is within "
+    "1 % of the reference's); at the paper-style γ = 0.01 (column PROPORTIONAL γ=0.01) it "
+    "is slower than PURSUIT, as the paper's PROPORTIONAL was.",
     ("supervised", "full_trajectory"): "against PROPORTIONAL at γ = 0.01 (its column) "
     "SUPERVISED RL is faster, as in the paper; PROPORTIONAL at the tuned γ = 0.3 is as fast "
-    "or faster. `optimal`'s column shows room above both: our RL zones do not take it.",
+    "or faster. The reference's column shows room above both: our RL zones do not take it.",
     ("random+safeguards", "spawn_ahead"): "our speed safeguard holds v_min while the drone "
     "is ahead, so random headings, cut to the compliant cone by the direction safeguard, "
     "become a weave at minimum speed, which is fast when ahead "
@@ -93,7 +111,7 @@ WHY = {
 }
 """Known reasons for our orderings that differ from the paper's, by (controller, scenario)."""
 
-CONT_CONTROLLERS = ["rl", "grid", *BASELINES, "random+safeguards", "optimal"]
+CONT_CONTROLLERS = ["rl", "grid", *BASELINES, "random+safeguards", "reference"]
 """From ``policy`` (full action) and its grid."""
 SAFE_CONTROLLERS = ["grid", "supervised"]
 """From ``safeguarded_policy``'s grid: its ``grid`` is the paper's DISCRETE RL + safeguards."""
@@ -115,6 +133,17 @@ def _bound(s: dict) -> str:
     return f"{share:.2f}" if s["compliant"] else f"× ({share:.2f})"
 
 
+def _flown(s: dict) -> str:
+    shares = s.get("flown_by")
+    if not shares:
+        return "—"
+    return ", ".join(f"{NAMES.get(n, n)} {_share(k)}" for n, k in shares.items())
+
+
+def _share(k: float) -> str:
+    return f"{100 * k:.0f}" if k >= 0.005 else "<1"
+
+
 def _paper(v) -> str:
     return "×" if v is None else str(v)
 
@@ -127,7 +156,7 @@ def speed_table(title, scenario, controllers, summary, n) -> list[str]:
     """
     ours = summary[scenario]
     paper = PAPER.get(scenario, {})
-    prop, opt = ours["proportional"]["mean_approach_speed"], ours.get("optimal")
+    prop, opt = ours["proportional"]["mean_approach_speed"], ours.get("reference")
     lines = [
         f"### {title} ({n} episodes)",
         "",
@@ -149,7 +178,7 @@ def speed_table(title, scenario, controllers, summary, n) -> list[str]:
     ]
     if opt is not None:
         lines.append(
-            "| ours / optimal | "
+            "| ours / reference | "
             + " | ".join(
                 f"{ours[c]['mean_approach_speed'] / opt['mean_approach_speed']:.2f}"
                 for c in controllers
@@ -159,6 +188,12 @@ def speed_table(title, scenario, controllers, summary, n) -> list[str]:
     lines.append(
         "| lower bound / time to join | " + " | ".join(_bound(ours[c]) for c in controllers) + " |"
     )
+    if any(ours[c].get("flown_by") for c in controllers):  # the reference's members
+        lines.append(
+            "| flown by (% of episodes) | "
+            + " | ".join(_flown(ours[c]) for c in controllers)
+            + " |"
+        )
     notes = []
     for c, ref in [(c, "proportional") for c in controllers] + [("grid+safeguards", "rl")]:
         if c == ref or c not in controllers or ref not in controllers:
@@ -274,7 +309,10 @@ def run_reproduce(cfg: ReproduceConfig, run_dir: Path) -> Path:
 
     def as_safeguarded(out):  # the safeguarded policy's own grid is DISCRETE RL + safeguards
         return [
-            {**r, "controller": "grid+safeguards"} if r["controller"] == "grid" else r for r in out
+            {**r, "controller": "grid+safeguards", "flown_by": "grid+safeguards"}
+            if r["controller"] == "grid"
+            else r
+            for r in out
         ]
 
     rows = run(CONT_CONTROLLERS, grids["cont"], cfg.policy)
@@ -292,7 +330,9 @@ def run_reproduce(cfg: ReproduceConfig, run_dir: Path) -> Path:
         f"safeguards, heading only); SUPERVISED RL = map `{cfg.supervisor.name}` over that "
         "grid with both safeguards). Absolute "
         "speeds depend on physical parameters the paper does not publish: compare the "
-        "ratios. × = the direction constraint broke in at least one episode.",
+        "ratios. × = the direction constraint broke in at least one episode. The reference "
+        "keeps, per episode, the fastest compliant flight of its members (its flown-by row): "
+        "an achievable time; the lower bound row is the certified side (1.00 = the limit).",
         "",
     ]
     for title, scenario, controllers in TABLES:

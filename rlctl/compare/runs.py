@@ -125,6 +125,7 @@ def checked_metrics(path: Path, config: dict) -> list[dict]:
         *ATTRIBUTION_COLUMNS,
         *EPISODE_COLUMNS,
         "out_of_grid",
+        "flown_by",
     ]  # older runs lack them and still compare
     missing = [c for c in CSV_COLUMNS if c not in newer and c not in (header or [])]
     if missing:

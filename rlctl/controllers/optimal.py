@@ -1,12 +1,13 @@
-"""``optimal``: the physical-limit reference, a sampling-based MPC over the true dynamics.
+"""``optimal``: a sampling-based MPC over the true dynamics, a member of the ``reference``.
 
-Not a flight controller: an upper reference for approach speeds. At every control step it
+Not a flight controller: it knows the swarm's current turn rate and flies the best of its
+sampled plans. At every control step it
 rolls out, for every env at once, ``candidates`` command plans over ``horizon`` steps with
 ``physics.integrate`` (the simulator's own sub-stepped dynamics, limits and all), keeps the
 plan that joins soonest (or, if none joins within the horizon, ends closest in time-to-go
 units), and flies its first command. Plans are two constant (heading, speed) segments with
 compliant headings (|heading| <= 90 deg), plus PROPORTIONAL's own rollout and the previous
-best plan shifted by a step (so the reference is never worse than either). The swarm is
+best plan shifted by a step (so it is never worse than either over its horizon). The swarm is
 predicted turning at its current rate (``swarm_rate``, the plan segment in force): exact
 until the segment ends; a plan that breaks the direction constraint in its rollout is
 never chosen over one that does not (predicting the swarm straight, the 89.5 deg plans
@@ -29,17 +30,21 @@ from rlctl.controllers.baselines import (
 from rlctl.schema.control import ControlSpec, OptimalSpec
 from rlctl.sim.physics import advance_swarm, integrate, normalize_command
 from rlctl.sim.random import uniform
+from rlctl.sim.scenario import ScenarioSpec
 
 
 class Optimal(nn.Module):
-    """The MPC reference; ``end_distance`` is the scenario's join distance (m)."""
+    """The MPC; a plan joins as the scenario's episodes do: within its end distance and,
+    where the scenario sets a speed tolerance, at the swarm's velocity within it."""
 
     in_keys = [*CONTROLLER_KEYS, "swarm_rate", *EPISODE_KEYS]
 
-    def __init__(self, limits, control: ControlSpec, end_distance: float, spec=None, seed=0):
+    def __init__(self, limits, control: ControlSpec, scenario: ScenarioSpec, spec=None, seed=0):
         super().__init__()
         self.limits, self.control, self.spec = limits, control, spec or OptimalSpec()
-        self.end_distance = end_distance
+        self.end_distance = scenario.end_distance
+        tolerance = scenario.speed_tolerance
+        self.speed_error = math.inf if tolerance is None else tolerance * limits.swarm_speed
         self.seed = seed
         self.previous: tuple[torch.Tensor, torch.Tensor] | None = None
 
@@ -112,7 +117,10 @@ class Optimal(nn.Module):
             sp_x, sp_y, sp_dir = advance_swarm(sp_x, sp_y, sp_dir, rate, sp_speed, lim.dt)
             swarm = swarm + rate * lim.dt
             broke |= violation
-            joined = (torch.hypot(x - sp_x, y - sp_y) <= self.end_distance) & ~broke
+            rel = psi - swarm  # the env's join test: distance and speed error
+            speed_error = torch.hypot(v * torch.cos(rel) - lim.swarm_speed, v * torch.sin(rel))
+            joined = (torch.hypot(x - sp_x, y - sp_y) < self.end_distance) & ~broke
+            joined &= speed_error < self.speed_error
             cost = torch.where(joined & cost.isinf(), float(t + 1), cost)
         gap = torch.where(broke, 1e9, torch.hypot(x - sp_x, y - sp_y))
         return cost, gap

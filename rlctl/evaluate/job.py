@@ -11,7 +11,12 @@ from rlctl.evaluate.report import summarize, write_metrics_csv, write_summary
 from rlctl.evaluate.runner import PolicyFactory, evaluate
 from rlctl.output.console import say
 from rlctl.policies.learned import load_actor
-from rlctl.policies.registry import check_controller_names, uses_policy
+from rlctl.policies.registry import (
+    REFERENCE,
+    check_controller_names,
+    check_reference_members,
+    uses_policy,
+)
 from rlctl.record.eval_recording import write_eval_recording
 from rlctl.record.plots import allocation_map, approach_speed_boxplot
 from rlctl.schema.eval import EvalConfig, validate_eval
@@ -21,6 +26,8 @@ def check_eval(cfg: EvalConfig) -> EvalConfig:
     """Every value and every controller name of ``cfg``, before any work."""
     validate_eval(cfg)
     check_controller_names(cfg.controllers, cfg.policy, cfg.grid)
+    if REFERENCE in cfg.controllers:
+        check_reference_members(cfg.reference_members)
     return cfg
 
 

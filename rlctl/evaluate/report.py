@@ -6,14 +6,15 @@ import csv
 import io
 import json
 import math
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
 
 from rlctl.evaluate.metrics import ATTRIBUTION_COLUMNS, METRIC_COLUMNS
 from rlctl.output.atomic import atomic_write_text
 from rlctl.output.csv_values import truthy
 
-CSV_COLUMNS = ["scenario", "controller", "episode", "seed", *METRIC_COLUMNS]
+CSV_COLUMNS = ["scenario", "controller", "flown_by", "episode", "seed", *METRIC_COLUMNS]
+"""``flown_by``: the controller itself, or for ``reference`` the member that flew the episode."""
 
 
 def write_metrics_csv(path: Path, rows: list[dict]) -> None:
@@ -65,8 +66,19 @@ def summarize(rows: list[dict]) -> dict:
                 "mean_bound_share": _bound_share(episodes),
                 "unjoinable_episodes": sum(_unjoinable(r) for r in episodes),
                 "mean_turns_seen": _mean(episodes, "turns_seen"),
+                "flown_by": _flown_by(episodes, controller),
             }
     return summary
+
+
+def _flown_by(rows: list[dict], controller: str) -> dict[str, float] | None:
+    """Share of episodes each member flew, most first, where others than ``controller``
+    flew them (the reference); None otherwise."""
+    names = [r.get("flown_by") or controller for r in rows]
+    if all(name == controller for name in names):
+        return None
+    counts = Counter(names).most_common()
+    return {name: k / len(rows) for name, k in counts}
 
 
 def _bound_share(rows: list[dict]) -> float | None:
@@ -143,6 +155,15 @@ def summary_markdown(summary: dict) -> str:
         if any(s["mean_rl_zone_share"] is not None for s in by_controller.values()):
             cells["DISCRETE RL flew, supervised (% of steps)"] = lambda s: _pct(
                 s["mean_rl_zone_share"]
+            )
+        if any(s.get("flown_by") for s in by_controller.values()):
+            cells["flown by (% of episodes)"] = lambda s: (
+                ", ".join(
+                    f"{name} {f'{100 * share:.0f}' if share >= 0.005 else '<1'}"
+                    for name, share in s["flown_by"].items()
+                )
+                if s.get("flown_by")
+                else "—"
             )
         if any(s.get("unjoinable_episodes") for s in by_controller.values()):
             # the scenario's time limit, not the controller: say so where it costs "joined"

@@ -4,15 +4,22 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import replace
 
 import torch
 from tqdm import tqdm
 
 from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
+from rlctl.evaluate.batch import EpisodeBatch
 from rlctl.evaluate.metrics import METRIC_COLUMNS, Attribution, EpisodeTracker
-from rlctl.policies.registry import ControllerContext, Controllers
+from rlctl.evaluate.reference import best_of
+from rlctl.policies.registry import (
+    REFERENCE,
+    ControllerContext,
+    Controllers,
+    check_reference_members,
+)
 from rlctl.schema.device import resolve_device
 from rlctl.schema.env import validate_scenarios
 from rlctl.schema.eval import EvalConfig
@@ -32,21 +39,6 @@ TRACE_KEYS = [
 
 PolicyFactory = Callable[[str, int], torch.nn.Module]
 """``(scenario name, batch seed) -> policy``."""
-
-
-@dataclass
-class EpisodeBatch:
-    """Metrics of N episodes, and step-by-step traces ``[T + 1, R, ...]`` of the first R."""
-
-    metrics: dict[str, torch.Tensor]
-    traces: dict[str, torch.Tensor]
-    lengths: torch.Tensor
-    episodes: torch.Tensor | None = None
-    """Episode indices of the R traced ones (None: 0..R-1)."""
-
-    def traced_episodes(self) -> list[int]:
-        n = len(self.lengths)
-        return list(range(n)) if self.episodes is None else self.episodes.tolist()
 
 
 def stable_seed(*parts) -> int:
@@ -130,6 +122,9 @@ def evaluate(
     """
     overrides = overrides or {}
     registry_names = [c for c in cfg.controllers if c not in overrides]
+    if REFERENCE in registry_names:
+        check_reference_members(cfg.reference_members)
+        registry_names += cfg.reference_members
     fly = _Flights(cfg, open_controllers(cfg, registry_names), overrides)
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
@@ -147,6 +142,7 @@ def evaluate(
                 recorded[(scenario_name, controller)] = batch
             for i, episode in enumerate(episodes.tolist()):
                 row = {"scenario": scenario_name, "controller": controller}
+                row["flown_by"] = batch.flown_by[i] if batch.flown_by else controller
                 row.update(episode=episode, seed=cfg.seed)
                 row.update({k: batch.metrics[k][i].item() for k in METRIC_COLUMNS})
                 mine.append(row)
@@ -169,6 +165,8 @@ def _replay(fly, cfg: EvalConfig, scenario_name: str, controller: str, chosen: l
         mine = torch.tensor([e - start for e in chosen if start <= e < start + cfg.batch_size])
         batch = fly(scenario_name, controller, episodes, mine)
         batch.metrics = {k: v[mine] for k, v in batch.metrics.items()}
+        if batch.flown_by is not None:
+            batch.flown_by = [batch.flown_by[i] for i in mine.tolist()]
         batch.episodes = episodes[mine]
         parts.append(batch)
     steps = max(p.traces["zigzag"].shape[0] for p in parts)
@@ -181,20 +179,36 @@ def _replay(fly, cfg: EvalConfig, scenario_name: str, controller: str, chosen: l
         traces={k: torch.cat([padded(p.traces[k]) for p in parts], 1) for k in parts[0].traces},
         lengths=torch.cat([p.lengths for p in parts]),
         episodes=torch.cat([p.episodes for p in parts]),
+        flown_by=None if parts[0].flown_by is None else sum((p.flown_by for p in parts), []),
     )
 
 
 class _Flights:
     """Flies a batch of chosen episodes of (scenario, controller), remembering each
-    batch's lower bounds on the time to join (they depend on the episodes only)."""
+    batch's lower bounds on the time to join (they depend on the episodes only) and each
+    flight (deterministic: a reference member also evaluated on its own flies once)."""
 
     def __init__(self, cfg: EvalConfig, controllers: Controllers, overrides: dict):
         self.cfg, self.controllers, self.overrides = cfg, controllers, overrides
         self.zone_is_rl = torch.tensor([z.controller == "rl" for z in cfg.supervisor.zones])
         self.bounds: dict[tuple, torch.Tensor] = {}
+        self.flown: dict[tuple, EpisodeBatch] = {}
         self.device = resolve_device(cfg.device)
 
     def __call__(self, scenario_name: str, controller: str, episodes: torch.Tensor, record):
+        traced = record if isinstance(record, int) else tuple(record.tolist())
+        key = (scenario_name, controller, tuple(episodes.tolist()), traced)
+        if key not in self.flown:
+            self.flown[key] = self._fly(scenario_name, controller, episodes, record)
+        return replace(self.flown[key])  # a copy: _replay reassigns its fields
+
+    def _fly(self, scenario_name: str, controller: str, episodes: torch.Tensor, record):
+        if controller == REFERENCE:  # every member on these episodes, the best kept
+            members = self.cfg.reference_members
+            flights = [self(scenario_name, m, episodes, record) for m in members]
+            n = len(episodes)
+            traced = torch.arange(min(record, n)) if isinstance(record, int) else record
+            return best_of(flights, members, traced)
         cfg = self.cfg
         scenario = cfg.scenario[scenario_name]
         env = make_env(

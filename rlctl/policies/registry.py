@@ -8,7 +8,12 @@ A name is a registry entry, optionally with ``+safeguards`` where the entry allo
 - ``rl`` (``policy=``) and ``grid`` (``grid=``): a trained network or its grid, each with
   its training variant's action path; ``+safeguards`` forces the safeguards on;
 - ``supervised`` (``grid=``, ``supervisor``): the allocation map over the grid;
-- ``optimal``: the sampling-MPC reference, told each scenario's join distance.
+- ``intercept``, ``intercept_axis``: the time-optimal straight-swarm law
+  (``rlctl.controllers.intercept``), aiming at the set point or at the point on the swarm
+  axis ``INTERCEPT_AXIS_AIM`` x end distance short of it;
+- ``optimal``: the sampling-MPC, told each scenario's join distance and speed tolerance;
+- ``reference``: per episode, the best of ``reference_members`` flown on the same episodes
+  (``rlctl.evaluate.reference``; ``rlctl eval`` only).
 
 ``Controllers`` loads and checks the files once, before any work, and then builds a fresh
 policy per (scenario, batch seed).
@@ -29,6 +34,7 @@ from rlctl.controllers.baselines import (
     module_keys,
 )
 from rlctl.controllers.grid import GridLookup
+from rlctl.controllers.intercept import Intercept
 from rlctl.controllers.optimal import Optimal
 from rlctl.controllers.safeguards import with_safeguards
 from rlctl.controllers.supervisor import GridActions, supervised_controller, zone_controllers
@@ -92,9 +98,12 @@ class Entry:
 
 
 def _baseline(make_module):
+    """A hand-written law's factory: ``make_module(ctx, seed, scenario)``, optionally
+    wrapped in the safeguards."""
+
     def factory(ctrl: Controllers, scenario, seed, safeguards):
         ctx = ctrl.ctx
-        module = make_module(ctx, seed)
+        module = make_module(ctx, seed, scenario)
         policy = TensorDictModule(module, in_keys=module_keys(module), out_keys=["action"])
         if safeguards:
             return with_safeguards(policy, ctx.limits, ctx.control, ctx.safeguards)
@@ -129,8 +138,25 @@ def _supervised(ctrl: Controllers, scenario, seed, safeguards):
 
 def _optimal(ctrl: Controllers, scenario: ScenarioSpec, seed, safeguards):
     ctx = ctrl.ctx
-    module = Optimal(ctx.limits, ctx.control, scenario.end_distance, spec=ctx.optimal, seed=seed)
+    module = Optimal(ctx.limits, ctx.control, scenario, spec=ctx.optimal, seed=seed)
     return TensorDictModule(module, in_keys=module_keys(module), out_keys=["action"])
+
+
+INTERCEPT_AXIS_AIM = 0.6
+"""``intercept_axis`` aims this fraction of the end distance short of the set point."""
+
+
+def _intercept(aim: float) -> Factory:
+    return _baseline(
+        lambda ctx, seed, scenario: Intercept(ctx.limits, ctx.control, scenario.end_distance, aim)
+    )
+
+
+def _reference(ctrl: Controllers, scenario, seed, safeguards):
+    raise ConfigError(
+        "controllers='reference' is flown by rlctl eval only (the best of its members per "
+        "episode, not one policy)"
+    )
 
 
 LAWS = {
@@ -144,12 +170,16 @@ LAWS = {
 """The hand-written laws as plain modules on the controller keys."""
 
 REGISTRY: dict[str, Entry] = {
-    **{name: Entry(_baseline(make)) for name, make in LAWS.items()},
+    **{name: Entry(_baseline(lambda c, k, _, m=make: m(c, k))) for name, make in LAWS.items()},
     "rl": Entry(_rl, needs="policy"),
     "grid": Entry(_grid, needs="grid"),
     "supervised": Entry(_supervised, needs="grid", safeguardable=False),
+    "intercept": Entry(_intercept(0.0)),
+    "intercept_axis": Entry(_intercept(INTERCEPT_AXIS_AIM)),
     "optimal": Entry(_optimal, safeguardable=False),
+    "reference": Entry(_reference, safeguardable=False),
 }
+REFERENCE = "reference"
 NEEDS = {"policy": "a policy file or run directory", "grid": "a grid file from rlctl discretize"}
 
 
@@ -185,6 +215,16 @@ def check_controller_names(names: list[str], policy: str | None, grid: str | Non
     for name in names:  # every name, before the files
         _parse(name)
     _check_needs(names, policy, grid)
+
+
+def check_reference_members(members: list[str]) -> None:
+    """``reference_members``: a non-empty list of controllers that need no file (the
+    reference is a physical limit, not a learned result) and are not the reference."""
+    allowed = [n for n in known_controllers() if n != REFERENCE and _parse(n)[0].needs is None]
+    require(len(members) > 0, "reference_members", members, f"a non-empty list of {allowed}")
+    for name in members:
+        require(name in allowed, "reference_members", name, f"one of {allowed}")
+    require(len(set(members)) == len(members), "reference_members", members, "no duplicates")
 
 
 def uses_policy(names: list[str]) -> bool:

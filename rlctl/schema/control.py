@@ -51,11 +51,12 @@ class SafeguardSpec:
 
 @dataclass
 class OptimalSpec:
-    """YAML key ``optimal``: the sampling-MPC reference."""
+    """YAML key ``optimal``: the sampling MPC (a member of the ``reference``)."""
 
     candidates: int = 32
-    horizon: int = 30
-    """Control steps looked ahead."""
+    horizon: int = 15
+    """Control steps looked ahead. 15 beats 30 in tight turns (turning, 64 episodes: 117.8
+    vs 105.8 m/s) and ties elsewhere (spawn_ahead 128.8 both), at half the cost."""
     max_heading: float = 89.5
     """Largest |heading| relative to the swarm a plan may command (deg)."""
 

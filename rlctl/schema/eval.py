@@ -60,7 +60,19 @@ class EvalConfig:
     supervisor: SupervisorSpec = field(default_factory=SupervisorSpec)
     """Allocation map of the ``supervised`` controller (group ``supervisor``)."""
     optimal: OptimalSpec = field(default_factory=OptimalSpec)
-    """Sampling-MPC settings of the ``optimal`` reference."""
+    """Sampling-MPC settings of ``optimal``."""
+    reference_members: list[str] = field(
+        default_factory=lambda: [
+            "optimal",
+            "intercept",
+            "intercept_axis",
+            "proportional",
+            "proportional+safeguards",
+            "pursuit",
+        ]
+    )
+    """The controllers ``reference`` flies on every episode, keeping the best compliant one
+    (built-in controllers only: no policy or grid file)."""
     device: str = "cpu"
     """Where the episodes are simulated and the controllers run: cpu, cuda[:N] or auto."""
 
