@@ -91,8 +91,40 @@ def test_wrong_way_is_flagged_and_the_safeguards_clear_it():
     assert counts["direction"] > 0
     policy = TensorDictModule(Flawed("wrong_way"), in_keys=CONTROLLER_KEYS, out_keys=["action"])
     guarded = with_safeguards(policy, LIMITS, CONTROL, SafeguardSpec())
-    report = run_checks(analyze_controller(guarded, SPEC, LIMITS), ChecksSpec())
+    analysis = analyze_controller(guarded, SPEC, LIMITS)
+    report = run_checks(analysis, ChecksSpec())
     assert report["direction"]["flagged"] == 0
+    # and the analysis says who flew those cells: the direction rule, not the policy
+    raw = analyze_controller(policy, SPEC, LIMITS)
+    run_checks(raw, ChecksSpec())
+    assert raw.overrides == {}  # no safeguards, nothing to mark
+    assert (analysis.overrides["direction"] | ~raw.flags["direction"]).all()
+
+
+def test_safeguard_overrides_are_drawn_on_the_slice_chart(tmp_path, monkeypatch):
+    # the chart layer: this test only
+    from rlctl.analysis.charts import slice_figure
+    from rlctl.output.figures import plt
+
+    policy = TensorDictModule(Flawed("wrong_way"), in_keys=CONTROLLER_KEYS, out_keys=["action"])
+    guarded = with_safeguards(policy, LIMITS, CONTROL, SafeguardSpec())
+    analysis = analyze_controller(guarded, SPEC, LIMITS)
+    k = SPEC.slice_index(0.0)
+    drawn = []
+    real_scatter = plt.Axes.scatter
+
+    def spy(axis, *args, **kwargs):
+        drawn.append(kwargs.get("label") or "")
+        return real_scatter(axis, *args, **kwargs)
+
+    monkeypatch.setattr(plt.Axes, "scatter", spy)
+    slice_figure(tmp_path / "s.png", analysis, k, "planted")
+    cells = int(
+        (analysis.overrides["direction"] | analysis.overrides["convergence"])[:, :, k].sum()
+    )
+    assert cells > 0
+    assert f"safeguard flew PROPORTIONAL's heading ({cells} cells)" in drawn
+    assert (tmp_path / "s.png").stat().st_size > 0
 
 
 def test_pursuit_breaks_the_direction_constraint_behind():

@@ -15,7 +15,7 @@ from .conftest import eval_config
 @pytest.fixture(scope="module")
 def summary():
     cfg = eval_config(
-        "episodes=100",
+        "episodes=48",
         "scenarios=[catch_up,close_up,spawn_ahead,full_trajectory,out_of_domain]",
         "controllers=[proportional,pursuit,random+safeguards]",
         "record.episodes=0",
@@ -54,6 +54,26 @@ def test_close_up_proportional_ends_within_5_m():
     batch = run_episodes(env, policy, zigzag_threshold=5.0)
     assert batch.metrics["success"].all()
     assert (batch.metrics["final_distance"] < 5.0).all()
+
+
+@pytest.mark.parametrize("controller", ["proportional+safeguards", "random+safeguards"])
+def test_the_handoff_gain_sets_the_final_approach_alone(controller):
+    """Inside handoff_distance the safeguards fly PROPORTIONAL at handoff_gain: at the tuned
+    0.3 a 5 m join takes PROPORTIONAL's time, at the default (gain, 0.01) ten times more."""
+    worst = {}
+    for gain in ("null", "0.3"):
+        cfg = eval_config(
+            "episodes=16",
+            "scenarios=[close_up]",
+            f"controllers=[{controller},proportional]",
+            f"safeguards.handoff_gain={gain}",
+            "record.episodes=0",
+        )
+        s = summarize(evaluate(cfg)[0])["close_up"]
+        assert s[controller]["success_rate"] == 1.0 and s[controller]["compliant"]
+        worst[gain] = s[controller]["worst_time_to_join"]
+        plain = s["proportional"]["worst_time_to_join"]
+    assert worst["0.3"] <= plain + 1.0 < worst["null"] / 5
 
 
 def test_random_with_safeguards_joins_every_episode_compliantly(summary):

@@ -79,6 +79,7 @@ def test_episodes_place_every_tensor(name, grid_file):
     """Reset, physics, safeguards, controller, metrics and traces: the same numbers with
     every unplaced tensor made to fail (the episodes' own batch of 6, a turning swarm)."""
     cfg = eval_config(f"policy={POLICY}", f"grid={grid_file}", "scenarios=[full_trajectory]")
+    cfg.optimal.candidates, cfg.optimal.horizon = 8, 5  # placement, not quality: a cheap MPC
     controllers = open_controllers(cfg, [name])
     scenario = cfg.scenario["full_trajectory"]
     batches = []

@@ -172,6 +172,7 @@ def test_cli_discretize_eval_analyze_export(tmp_path):
         "/analysis/maps/speed/image",
         "/analysis/field/chosen",
         "/analysis/field/flags/symmetry",
+        "/analysis/field/overrides",  # the heading-only grid flies with the safeguards
     ):
         assert entity in paths
     assert "Index(timeline:heading_deg)" in map(str, schema.index_columns())  # degrees

@@ -127,3 +127,29 @@ def test_the_reference_keeps_each_episodes_best_member_and_beats_planted_ones(sc
         # not the optimum: per episode a planted strategy may win, but never by much
         worst = max(_time(r) / _time(p) for p, r in zip(planted, ref, strict=True))
         assert worst <= 1.10, (name, worst)  # measured: 1.08 on full_trajectory
+
+
+def test_a_reference_run_says_who_flew_each_episode_in_every_output(tmp_path):
+    """metrics.csv's flown_by, summary.md's row and eval.rrd's series names (cheap members:
+    no MPC)."""
+    # the job layer and the rerun reader: this test only
+    from rerun.chunk import RrdReader
+
+    from rlctl.evaluate.job import run_eval
+    from rlctl.evaluate.report import read_metrics_csv
+
+    members = "reference_members=[proportional,intercept_axis]"
+    cfg = eval_config("scenarios=[spawn_ahead]", "controllers=[reference]", members)
+    cfg.episodes, cfg.record.episodes = 4, 4
+    summary = run_eval(cfg, tmp_path)
+    rows = read_metrics_csv(tmp_path / "metrics.csv")
+    assert [r["flown_by"] for r in rows] == ["intercept_axis"] * 4  # ahead: it backs off faster
+    assert summary["spawn_ahead"]["reference"]["flown_by"] == {"intercept_axis": 1.0}
+    assert "| flown by (% of episodes) | intercept_axis 100 |" in (
+        (tmp_path / "summary.md").read_text()
+    )
+    names = set()
+    for chunk in RrdReader(tmp_path / "eval.rrd").store().stream():
+        for column in chunk.to_record_batch().to_pylist():
+            names |= {str(v) for v in column.values() if "flown by" in str(v)}
+    assert any("spawn_ahead/reference/ep0 (flown by intercept_axis)" in n for n in names)

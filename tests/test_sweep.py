@@ -14,7 +14,7 @@ from rerun.chunk import RrdReader
 
 from rlctl.compare.job import run_compare
 from rlctl.compare.runs import CompareError
-from rlctl.compare.stats import iqm_ci
+from rlctl.compare.stats import iqm_ci, probability_of_improvement
 from rlctl.evaluate.report import read_metrics_csv
 
 from .conftest import RLCTL, ROOT, blueprint_queries
@@ -99,7 +99,11 @@ def test_compare_groups_by_variant_and_matches_the_runs(sweep):
     curves = {p for p in paths if "/learning/" in p}
     assert listed and set(listed) == curves  # every curve listed, no panel empty on open
     assert (out / "compare.png").stat().st_size > 0
-    assert "Fewer than 3 runs (seeds) in: " in (out / "compare.md").read_text()  # 2 per group
+    text = (out / "compare.md").read_text()
+    assert "Fewer than 3 runs (seeds) in: " in text  # 2 per group
+    improvement = text.split("## Probability of improvement")[1]
+    for label in labels.values():  # rl against the baseline every job evaluated
+        assert f"| {label} | spawn_ahead | rl | proportional | 2 |" in improvement
 
 
 def test_iqm_and_its_bootstrap_interval_across_runs():
@@ -109,6 +113,19 @@ def test_iqm_and_its_bootstrap_interval_across_runs():
     assert iqm < mean(runs) and low < iqm < high < 200.0
     assert iqm_ci(runs) == (iqm, low, high)  # the resampling is seeded
     assert iqm_ci([5.0]) == (5.0, None, None)
+
+
+def test_probability_of_improvement_counts_pairs_of_runs_ties_half():
+    assert probability_of_improvement([3.0, 4.0, 5.0], [1.0, 2.0])[0] == 1.0
+    assert probability_of_improvement([1.0, 2.0], [3.0, 3.5])[0] == 0.0
+    p, low, high = probability_of_improvement([1.0, 2.0, 3.0], [2.0, 2.0, 2.0])
+    assert p == 0.5 and low < 0.5 < high  # one seed above, one tied, one below
+    # the Mann-Whitney U statistic over the n m pairs, as rliable computes it per task
+    x, y = [51.0, 55.0, 60.0, 49.0, 58.0], [50.0, 53.0, 57.0]
+    u = scipy.stats.mannwhitneyu(x, y).statistic
+    assert probability_of_improvement(x, y)[0] == pytest.approx(u / (len(x) * len(y)))
+    assert probability_of_improvement(x, y) == probability_of_improvement(x, y)  # seeded
+    assert probability_of_improvement([5.0], [1.0, 2.0])[1:] == (None, None)
 
 
 def test_a_failed_job_is_reported_and_the_others_keep_their_results(tmp_path):

@@ -36,6 +36,7 @@ CASES = [
     (["eval", "controllers=[grid]", f"grid={POLICY}"], "format 'rlctl-policy-1', expected"),
     (["eval", "scenarios=[nowhere]"], "scenarios='nowhere' is invalid"),
     (["eval", "batch_size=0"], "batch_size=0 is invalid: allowed >= 1"),
+    (["eval", "safeguards.handoff_gain=0"], "safeguards.handoff_gain=0.0 is invalid: allowed null"),
     (
         ["eval", "control.cone_margin=90"],
         "control.cone_margin=90.0 is invalid: allowed in (0.0573, 90)",

@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from rlctl.analysis.consistency import CHECKS, GridAnalysis
 from rlctl.output.figures import plt, save_figure
@@ -72,6 +73,7 @@ def slice_figure(
                 linewidths=0,
                 label=f"{name} ({int(sel.sum())} cells)",
             )
+    _draw_overrides(axes[0], ax, a, k, (gx, gy))
     stride = max(1, round(max(len(x), len(y)) / ARROWS_PER_AXIS))
     sub = (slice(None, None, stride), slice(None, None, stride))
     length = 0.8 * stride * min(a.spec.dx, a.spec.dy) / 1000
@@ -110,6 +112,38 @@ def slice_figure(
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)
     fig.suptitle(f"{title}: drone heading {math.degrees(own):+.0f} deg relative to the swarm")
     save_figure(fig, path, dpi=110)
+
+
+def _draw_overrides(speed_axis, heading_axis, a: GridAnalysis, k: int, grid) -> None:
+    """Mark the cells of slice ``k`` where a safeguard, not the policy, set the heading
+    (black dots on the arrow field) or the speed (white dots on the speed map)."""
+    gx, gy = grid
+    heading_override = _override_cells(a, ("direction", "convergence"), k)
+    if heading_override is not None:  # the operator must not read PROPORTIONAL as the network
+        heading_axis.scatter(
+            gx[heading_override],
+            gy[heading_override],
+            marker="o",
+            color="black",
+            s=14,
+            linewidths=0,
+            label=f"safeguard flew PROPORTIONAL's heading ({int(heading_override.sum())} cells)",
+        )
+    speed_override = _override_cells(a, ("speed",), k)
+    if speed_override is not None:
+        speed_axis.scatter(
+            gx[speed_override], gy[speed_override], marker=".", color="white", s=4, linewidths=0
+        )
+        n = int(speed_override.sum())
+        speed_axis.set_title(f"speed (dots: the speed safeguard's, {n} cells)")
+
+
+def _override_cells(analysis: GridAnalysis, rules: tuple[str, ...], k: int):
+    """Cells ``[Nx, Ny]`` of slice ``k`` where any of ``rules`` overrode (None: none did)."""
+    masks = [analysis.overrides[r][:, :, k] for r in rules if r in analysis.overrides]
+    if not masks or not bool(torch.stack(masks).any()):
+        return None
+    return torch.stack(masks).any(0).numpy()
 
 
 def _draw_domain(axis, domain: ScenarioSpec) -> None:

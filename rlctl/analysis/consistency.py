@@ -35,6 +35,8 @@ from rlctl.sim.physics import (
 )
 
 CHECKS = ("symmetry", "discontinuity", "goal_progress", "direction")
+OVERRIDE_RULES = ("direction", "convergence", "speed")
+"""The safeguard rules, as ``rlctl.controllers.safeguards`` flags them."""
 
 
 @dataclass
@@ -52,6 +54,10 @@ class GridAnalysis:
     best_closing: torch.Tensor
     """Best closing speed any compliant velocity reaches at each position (m/s), ``[Nx, Ny]``."""
     flags: dict[str, torch.Tensor] = field(default_factory=dict)
+    overrides: dict[str, torch.Tensor] = field(default_factory=dict)
+    """Cells where a safeguard rule replaced the controller's command, by rule
+    (``direction``, ``convergence``: PROPORTIONAL's heading flown; ``speed``: its speed);
+    empty for a controller without safeguards."""
 
 
 def analyze_controller(controller, spec: GridSpec, limits: FlightLimits) -> GridAnalysis:
@@ -64,7 +70,12 @@ def analyze_controller(controller, spec: GridSpec, limits: FlightLimits) -> Grid
     plane = rel_pos[:, :, 0]
     bearing = torch.atan2(-plane[..., 1], -plane[..., 0])
     best = closing_speed_bound(bearing, limits)
-    return GridAnalysis(spec, limits, heading, speed, closing, best)
+    overrides = {
+        rule: out[f"safeguard_{rule}"].reshape(heading.shape).bool()
+        for rule in OVERRIDE_RULES
+        if f"safeguard_{rule}" in out
+    }
+    return GridAnalysis(spec, limits, heading, speed, closing, best, overrides=overrides)
 
 
 def _neighbour_jump(values: torch.Tensor, angular: bool) -> torch.Tensor:

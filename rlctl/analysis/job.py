@@ -96,6 +96,12 @@ def consistency_markdown(label: str, report: dict) -> str:
             f"Goal progress: the worst cell closes at {ratio:.2f} x the best "
             "compliant closing speed."
         )
+    if report.get("overrides"):  # who flew each cell: the checks judge the flown command
+        shares = ", ".join(f"{rule} {share:.1%}" for rule, share in report["overrides"].items())
+        lines.append(
+            f"Safeguard overrides (share of cells where the rule replaced the policy's "
+            f"command, drawn as dots on the charts): {shares}."
+        )
     lines += _worst_cells_markdown(report)
     return "\n".join(lines) + "\n"
 
@@ -170,6 +176,7 @@ def run_analyze(cfg: AnalyzeConfig, run_dir: Path) -> dict:
         "cells": analysis.heading.numel(),
         "seconds": seconds,
         "checks": checks,
+        "overrides": {rule: float(m.float().mean()) for rule, m in analysis.overrides.items()},
     }
     md = consistency_markdown(label, report)
     atomic_write_text(run_dir / "consistency.json", json.dumps(report, indent=2) + "\n")

@@ -12,7 +12,9 @@ heading relative to the swarm in whole degrees, so scrubbing reads -180 ... 175)
   pixel -> cell centre), as the heading field does;
 - ``/analysis/field/drone`` (grey) and ``/analysis/field/chosen`` ``Arrows2D`` in km, set
   position ``/analysis/field/set_position``; ``/analysis/field/flags/<check>`` boxes around
-  the cells each consistency check flags;
+  the cells each consistency check flags; ``/analysis/field/overrides`` points on the cells
+  where a safeguard flew PROPORTIONAL's heading instead of the policy's (safeguarded
+  controllers);
 - ``/analysis/certificate/<property>`` - with ``certificate=``, the verdicts of
   ``rlctl certify`` on the slice (proven green, refuted red, unknown grey, n/a white);
 - ``/analysis/slice`` - the slice's heading as text; ``/analysis/report`` - consistency.md.
@@ -143,6 +145,15 @@ def _log_slice(rec, a: GridAnalysis, k: int, own: float, share: np.ndarray, geom
         "/analysis/field/chosen",
         rr.Arrows2D(origins=origins, vectors=vec.astype(np.float32), colors=colors),
     )
+    heading_rules = [
+        a.overrides[r][:, :, k] for r in ("direction", "convergence") if r in a.overrides
+    ]
+    if heading_rules:  # who flew the cell: not the network
+        sel = np.logical_or.reduce([m.numpy().ravel() for m in heading_rules])
+        rec.log(
+            "/analysis/field/overrides",
+            rr.Points2D(origins[sel], radii=half[0] / 3, colors=(20, 20, 20), labels="safeguard"),
+        )
     for name in CHECKS:
         sel = a.flags[name][:, :, k].numpy().ravel() if name in a.flags else None
         centers = origins[sel] if sel is not None else origins[:0]

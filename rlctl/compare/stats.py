@@ -1,6 +1,6 @@
 """Statistics across runs, a seed being one sample: the interquartile mean (IQM) and its
-95 % percentile-bootstrap interval, as rliable defines them (Agarwal et al., 2021), beside
-the plain mean.
+95 % percentile-bootstrap interval, and the probability of improvement, as rliable defines
+them (Agarwal et al., 2021), beside the plain mean.
 
 The IQM is the mean of the middle half of the runs (rliable's ``aggregate_iqm`` is
 ``scipy.stats.trim_mean(scores, 0.25)``), so one lucky or failed seed moves it less than
@@ -38,6 +38,40 @@ def iqm_ci(values: list[float]) -> tuple[float, float | None, float | None]:
         confidence_level=0.95,
         method="percentile",
         vectorized=True,
+        rng=np.random.default_rng(0),
+    )
+    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def _improvement(x, y, axis: int = -1):
+    """P(X > Y) + P(X = Y) / 2 of two samples (the last axis holds the runs)."""
+    x, y = np.moveaxis(x, axis, -1), np.moveaxis(y, axis, -1)
+    above = (x[..., :, None] > y[..., None, :]).mean(axis=(-2, -1))
+    tied = (x[..., :, None] == y[..., None, :]).mean(axis=(-2, -1))
+    return above + 0.5 * tied
+
+
+def probability_of_improvement(
+    x: list[float], y: list[float]
+) -> tuple[float, float | None, float | None]:
+    """(P, low, high): the probability that a run of X scores above a run of Y (ties count
+    half), rliable's per-task definition (the Mann-Whitney U statistic over n m pairs), and
+    its 95 % percentile-bootstrap interval (X and Y resampled independently). No interval
+    when either side has a single run."""
+    xs, ys = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    point = float(_improvement(xs, ys))
+    if len(xs) < 2 or len(ys) < 2:
+        return point, None, None
+    if np.ptp(xs) == 0 and np.ptp(ys) == 0:  # nothing to resample: the interval is the point
+        return point, point, point
+    res = stats.bootstrap(
+        (xs, ys),
+        _improvement,
+        n_resamples=BOOTSTRAP_REPS,
+        confidence_level=0.95,
+        method="percentile",
+        vectorized=True,
+        paired=False,
         rng=np.random.default_rng(0),
     )
     return point, float(res.confidence_interval.low), float(res.confidence_interval.high)

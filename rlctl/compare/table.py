@@ -1,7 +1,8 @@
 """The comparison table: per group, controller and scenario, statistics across runs.
 
 Each run contributes its mean approach speed (a seed is one sample): the table gives their
-mean, their IQM and its 95 % bootstrap interval (``rlctl.compare.stats``).
+mean, their IQM and its 95 % bootstrap interval, and the probability that the learned
+controller beats each baseline (``rlctl.compare.stats``).
 """
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ from __future__ import annotations
 from statistics import mean
 
 from rlctl.compare.runs import Run
-from rlctl.compare.stats import iqm_ci
+from rlctl.compare.stats import iqm_ci, probability_of_improvement
 from rlctl.output.csv_values import truthy
 
 MIN_SEEDS = 3
@@ -90,6 +91,61 @@ def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
     return _shared_once(rows, len(groups))
 
 
+LEARNED = ("rl", "grid", "supervised")
+"""Controllers whose numbers come from the trained policy (``+safeguards`` forms too)."""
+
+
+def is_learned(controller: str) -> bool:
+    return controller.partition("+")[0] in LEARNED
+
+
+def improvement_rows(groups: dict[str, list[Run]]) -> list[dict]:
+    """Per group, scenario, learned controller and baseline: the probability that a run's
+    learned controller is faster than the same run's baseline (a run = one seed; the
+    baselines fly the same episodes in every run), with its bootstrap interval."""
+    rows = []
+    for label, runs in groups.items():
+        per_run = [run_means(r) for r in runs]
+        keys = sorted(set().union(*per_run), key=lambda k: (k[1], k[0]))
+        for learned, scenario in keys:
+            if not is_learned(learned):
+                continue
+            x = [m[(learned, scenario)]["speed"] for m in per_run if (learned, scenario) in m]
+            for baseline, other in keys:
+                if other != scenario or is_learned(baseline):
+                    continue
+                y = [m[(baseline, scenario)]["speed"] for m in per_run if (baseline, other) in m]
+                p, low, high = probability_of_improvement(x, y)
+                rows.append(
+                    {"group": label, "scenario": scenario, "controller": learned}
+                    | {"baseline": baseline, "runs": len(x), "p": p, "low": low, "high": high}
+                )
+    return rows
+
+
+def improvement_markdown(rows: list[dict]) -> list[str]:
+    """compare.md's section: P(learned faster than baseline) [95 % CI] per row."""
+    if not rows:
+        return []
+    out = [
+        "",
+        "## Probability of improvement",
+        "",
+        "P(a run's learned controller is faster than its baseline), ties counting half "
+        "(rliable's definition; 0.5 = no difference, 1 = every seed faster).",
+        "",
+        "| group | scenario | controller | baseline | runs | P [95 % CI] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        ci = "" if r["low"] is None else f" [{r['low']:.2f}, {r['high']:.2f}]"
+        out.append(
+            f"| {r['group']} | {r['scenario']} | {r['controller']} | {r['baseline']} | "
+            f"{r['runs']} | {r['p']:.2f}{ci} |"
+        )
+    return out
+
+
 ALL_GROUPS = "(every group)"
 SAME = ("runs", "mean_approach_speed", "iqm_approach_speed", "ci95_low", "ci95_high")
 SAME += ("compliant_runs", "violating_episodes", "joined_fraction", "worst_time_to_join")
@@ -117,8 +173,15 @@ def _shared_once(rows: list[dict], n_groups: int) -> list[dict]:
     return out
 
 
-def markdown(rows: list[dict], keys: list[str], skipped: list[str], mismatch: list[str]) -> str:
-    """``compare.md``: the grouping keys, an environment-mismatch warning, the table, the skips."""
+def markdown(
+    rows: list[dict],
+    keys: list[str],
+    skipped: list[str],
+    mismatch: list[str],
+    improvements: list[dict] | None = None,
+) -> str:
+    """``compare.md``: the grouping keys, an environment-mismatch warning, the table, the
+    probability of improvement, the skips."""
 
     def num(v, digits=1):
         return "—" if v is None else f"{v:.{digits}f}"
@@ -153,6 +216,7 @@ def markdown(rows: list[dict], keys: list[str], skipped: list[str], mismatch: li
             f"Fewer than {MIN_SEEDS} runs (seeds) in: {', '.join(few)}. An interval from so "
             "few is no evidence that one variant beats another; run more seeds.",
         ]
+    out += improvement_markdown(improvements or [])
     if skipped:
         out += ["", "Skipped (not comparable):", *[f"- {s}" for s in skipped]]
     return "\n".join(out) + "\n"

@@ -10,9 +10,10 @@ The paper's two rules, plus one of ours that the guarantee needs:
   behind, PROPORTIONAL's speed inside a band of ``speed_band`` metres around it (a pure
   bang-bang speed could never match the swarm's speed, which joining requires);
 - **convergence** (ours): PROPORTIONAL takes over within ``handoff_distance`` of the set
-  position, and whenever the commanded velocity would close on it slower than
-  ``progress_ratio`` x PROPORTIONAL's. Without it a random heading can drift sideways for
-  ever; with it every step closes at least a fixed fraction of PROPORTIONAL's rate.
+  position (at ``safeguards.handoff_gain`` if set), and whenever the commanded velocity
+  would close on it slower than ``progress_ratio`` x PROPORTIONAL's. Without it a random
+  heading can drift sideways for ever; with it every step closes at least a fixed
+  fraction of PROPORTIONAL's rate.
 
 Stateless (a pure function of the observation and the command), so the same function serves
 the controller wrapper and the env transform.
@@ -60,6 +61,12 @@ def apply_safeguards(
     """
     fallback = replace(control, gain=spec.gain)
     prop_heading, prop_speed = proportional_command(rel_pos, set_velocity, limits, fallback)
+    near = rel_pos.norm(dim=-1) < spec.handoff_distance
+    if spec.handoff_gain is not None:  # the final approach at its own gain
+        final = replace(control, gain=spec.handoff_gain)
+        final_heading, final_speed = proportional_command(rel_pos, set_velocity, limits, final)
+        prop_heading = torch.where(near, final_heading, prop_heading)
+        prop_speed = torch.where(near, final_speed, prop_speed)
     heading, speed = wrap_angle(cmd_heading), cmd_speed
     no = torch.zeros_like(cmd_speed, dtype=torch.bool)
     speed_flag = direction_flag = convergence_flag = no
@@ -78,7 +85,6 @@ def apply_safeguards(
             rel_pos, relative_velocity(prop_heading, prop_speed, limits.swarm_speed)
         )
         slow = closing < spec.progress_ratio * prop_closing
-        near = rel_pos.norm(dim=-1) < spec.handoff_distance
         convergence_flag = (slow | near) & ~direction_flag
     override = direction_flag | convergence_flag
     heading = torch.where(override, prop_heading, heading)

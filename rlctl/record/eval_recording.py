@@ -138,11 +138,14 @@ def write_eval_recording(
         for (scenario, controller), batch in recorded.items():
             traced = zip(batch.traced_episodes(), batch.lengths.tolist(), strict=True)
             for k, (episode, length) in enumerate(traced):
+                # the reference's episode k (trace column k) was flown by one member
+                member = batch.flown_by[k] if batch.flown_by else controller
+                by = "" if member == controller else f" (flown by {member})"
                 log_episode(
                     rec,
                     episode_path(scenario, controller, episode),
                     Episode(batch.traces, k, int(length), dt),
                     color=colors[controller],
-                    label=f"{scenario}/{controller}/ep{episode}",
+                    label=f"{scenario}/{controller}/ep{episode}{by}",
                     zone_names=zone_names,
                 )

@@ -47,6 +47,10 @@ class SafeguardSpec:
     would demand half of the maximum closing rate at every step; a heading-only policy
     trained so flew its own heading on 52 % of catch-up steps and learned a 169-zigzag
     jitter (68 m/s on spawn_ahead, vs ~100 at 0.01: experiments/results/baselines.md)."""
+    handoff_gain: float | None = None
+    """Gain (1/s) of the PROPORTIONAL that flies inside ``handoff_distance`` (null: ``gain``,
+    as the shipped policies were trained). At 0.01 a 5 m join takes up to 572 s from 1.5 km
+    (close_up); at the tuned 0.3, 43 s (experiments/results/closeup.md)."""
 
 
 @dataclass
@@ -77,6 +81,8 @@ def validate_safeguards(spec: SafeguardSpec) -> None:
     """The domain of the joining guarantee: every step closes at least a positive fraction
     of a positive-gain PROPORTIONAL's rate; bands and distances are not negative."""
     require(spec.gain > 0, "safeguards.gain", spec.gain, "> 0")
+    handoff = spec.handoff_gain
+    require(handoff is None or handoff > 0, "safeguards.handoff_gain", handoff, "null or > 0")
     require(
         0 < spec.progress_ratio <= 1,
         "safeguards.progress_ratio",
