@@ -154,7 +154,7 @@ def test_renamed_keys_fail_in_one_line_naming_the_new_key(tmp_path, old, new):
 def test_help_lists_the_config_groups():
     run = subprocess.run([RLCTL, "eval", "--help"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    assert "env: default" in run.stdout and "supervisor: default, paper" in run.stdout
+    assert "env: default" in run.stdout and "supervisor: default, handoff, paper" in run.stdout
     assert "batch_size: 1024" in run.stdout and "cone_margin: 10.0" in run.stdout
 
 
