@@ -1,3 +1,4 @@
+import os
 import sys
 from pathlib import Path
 
@@ -38,7 +39,11 @@ TINY_TRAIN = [
 ]
 """``rlctl train`` overrides for a run of seconds."""
 register_schemas()
-torch.set_num_threads(2)
+# Under pytest-xdist each worker takes one core, and so do the CLI runs it starts
+# (OMP_NUM_THREADS is inherited): two workers on two cores, not four threads fighting.
+_THREADS = 1 if os.environ.get("PYTEST_XDIST_WORKER") else 2
+os.environ.setdefault("OMP_NUM_THREADS", str(_THREADS))
+torch.set_num_threads(_THREADS)
 
 
 def compose_raw(overrides=()):
@@ -75,3 +80,15 @@ def blueprint_queries(rrd) -> list[list[str]]:
                 if name.endswith(":query"):
                     queries += batch.column(name).to_pylist()
     return queries
+
+
+def pytest_collection_modifyitems(items):
+    """The files with the most slow tests first: pytest-xdist hands out whole files in
+    this order, and the long ones started last would leave a core idle at the end."""
+    slow: dict[str, int] = {}
+    for item in items:
+        slow[item.fspath.strpath] = slow.get(item.fspath.strpath, 0) + bool(
+            item.get_closest_marker("slow")
+        )
+    order = {path: rank for rank, path in enumerate(slow)}
+    items.sort(key=lambda item: (-slow[item.fspath.strpath], order[item.fspath.strpath]))

@@ -55,6 +55,22 @@ def test_intercept_is_compliant_and_joins_on_every_scenario(name):
         assert (m["time_to_join"] >= m["time_bound"]).all(), scenario
 
 
+def test_intercept_under_the_safeguards_flies_inside_their_cone():
+    """At its own 89.5 deg edge the direction rule would fly PROPORTIONAL's heading in its
+    place (53 m/s on spawn_ahead, measured); inside the cone it is its own pilot."""
+    cfg = eval_config(
+        "episodes=8",
+        "record.episodes=0",
+        "scenarios=[spawn_ahead]",
+        "controllers=[intercept,intercept+safeguards,proportional+safeguards]",
+    )
+    rows, _ = evaluate(cfg)
+    by = {name: [r for r in rows if r["controller"] == name] for name in cfg.controllers}
+    assert all(r["direction_share"] == 0.0 for r in by["intercept+safeguards"])
+    guarded = sum(r["approach_speed"] for r in by["intercept+safeguards"])
+    assert guarded > 1.2 * sum(r["approach_speed"] for r in by["proportional+safeguards"])
+
+
 def _batch(speed, joined, compliant, time, length):
     n = len(speed)
     metrics = {

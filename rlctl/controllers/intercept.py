@@ -29,6 +29,10 @@ from torch import nn
 from rlctl.schema.control import ControlSpec
 from rlctl.sim.physics import FlightLimits, normalize_command, wrap_angle
 
+EDGE_DEG = 89.5
+"""The largest |heading| from the swarm's INTERCEPT commands on its own (deg): 90 less
+a margin for the swarm's turn within a step."""
+
 
 def intercept_velocity(
     rel_pos: torch.Tensor,
@@ -76,7 +80,7 @@ class Intercept(nn.Module):
         control: ControlSpec,
         end_distance: float,
         aim: float = 0.0,
-        edge_deg: float = 89.5,
+        edge_deg: float = EDGE_DEG,
         max_swing_deg: float = 150.0,
     ):
         super().__init__()

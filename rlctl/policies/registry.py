@@ -34,7 +34,7 @@ from rlctl.controllers.baselines import (
     module_keys,
 )
 from rlctl.controllers.grid import GridLookup
-from rlctl.controllers.intercept import Intercept
+from rlctl.controllers.intercept import EDGE_DEG, Intercept
 from rlctl.controllers.optimal import Optimal
 from rlctl.controllers.safeguards import with_safeguards
 from rlctl.controllers.supervisor import GridActions, supervised_controller, zone_controllers
@@ -98,12 +98,12 @@ class Entry:
 
 
 def _baseline(make_module):
-    """A hand-written law's factory: ``make_module(ctx, seed, scenario)``, optionally
-    wrapped in the safeguards."""
+    """A hand-written law's factory: ``make_module(ctx, seed, scenario, safeguards)``,
+    optionally wrapped in the safeguards."""
 
     def factory(ctrl: Controllers, scenario, seed, safeguards):
         ctx = ctrl.ctx
-        module = make_module(ctx, seed, scenario)
+        module = make_module(ctx, seed, scenario, bool(safeguards))
         policy = TensorDictModule(module, in_keys=module_keys(module), out_keys=["action"])
         if safeguards:
             return with_safeguards(policy, ctx.limits, ctx.control, ctx.safeguards)
@@ -147,9 +147,14 @@ INTERCEPT_AXIS_AIM = 0.6
 
 
 def _intercept(aim: float) -> Factory:
-    return _baseline(
-        lambda ctx, seed, scenario: Intercept(ctx.limits, ctx.control, scenario.end_distance, aim)
-    )
+    """Under the safeguards it flies inside their cone (90 - ``control.cone_margin``):
+    at its own 89.5 deg edge the direction rule would fly PROPORTIONAL's heading instead."""
+
+    def make(ctx, seed, scenario, safeguards):
+        edge = 90.0 - ctx.control.cone_margin if safeguards else EDGE_DEG
+        return Intercept(ctx.limits, ctx.control, scenario.end_distance, aim, edge_deg=edge)
+
+    return _baseline(make)
 
 
 def _reference(ctrl: Controllers, scenario, seed, safeguards):
@@ -170,7 +175,7 @@ LAWS = {
 """The hand-written laws as plain modules on the controller keys."""
 
 REGISTRY: dict[str, Entry] = {
-    **{name: Entry(_baseline(lambda c, k, _, m=make: m(c, k))) for name, make in LAWS.items()},
+    **{name: Entry(_baseline(lambda c, k, *_, m=make: m(c, k))) for name, make in LAWS.items()},
     "rl": Entry(_rl, needs="policy"),
     "grid": Entry(_grid, needs="grid"),
     "supervised": Entry(_supervised, needs="grid", safeguardable=False),
