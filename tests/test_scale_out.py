@@ -12,11 +12,14 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
+
+from rlctl.policies.files import read_policy
 
 from .conftest import RLCTL
 from .conftest import TINY_TRAIN as TINY
 
-pytestmark = pytest.mark.slow  # a Ray cluster and a dozen tiny trainings: about two minutes
+pytestmark = pytest.mark.slow  # a Ray cluster and a dozen tiny trainings: minutes
 RAY = str(Path(sys.executable).with_name("ray"))
 
 
@@ -82,11 +85,18 @@ def test_ray_collectors_give_the_process_collectors_run(cluster, tmp_path):
     assert frames == [256, 512, 768, 1024]
 
 
-def test_a_ray_run_killed_resumes_and_finishes(cluster, tmp_path):
-    address, env = cluster
-    run_dir = tmp_path / "run"
-    args = [*TINY, "collector.total_frames=1536", "collector.workers=2"]
-    args += ["collector.backend=ray", f"collector.ray.address={address}"]
+WORKERS = [*TINY, "collector.total_frames=1536", "collector.workers=2"]
+
+
+@pytest.fixture(scope="module")
+def never_stopped(tmp_path_factory):
+    """Two process workers, 1536 frames, never stopped: what a killed run must give."""
+    run_dir = tmp_path_factory.mktemp("never_stopped")
+    _rlctl("train", *WORKERS, f"hydra.run.dir={run_dir}")
+    return run_dir
+
+
+def _kill_at_a_checkpoint_and_resume(args, run_dir, env=None):
     proc = subprocess.Popen(
         [RLCTL, "train", *args, f"hydra.run.dir={run_dir}"],
         env=env,
@@ -99,11 +109,28 @@ def test_a_ray_run_killed_resumes_and_finishes(cluster, tmp_path):
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     assert proc.wait() == -signal.SIGKILL, "the run ended before it was killed"
-    resumed = _rlctl("train", *args, f"resume={run_dir}", env=env)
-    assert "not bit for bit" in resumed.stderr  # workers' episodes in flight are not saved
-    frames = [int(r.split(",")[0]) for r in _numbers(run_dir)[1:]]
-    assert frames == list(range(256, 1537, 256))  # no gap, no duplicate
-    assert (run_dir / "policy.pt").exists() and (run_dir / "eval" / "metrics.csv").exists()
+    return _rlctl("train", *args, f"resume={run_dir}", env=env)
+
+
+def _same_run(run_dir, never_stopped):
+    assert _numbers(run_dir) == _numbers(never_stopped)  # frames: no gap, no duplicate
+    ours, theirs = (read_policy(d / "policy.pt")["actor"] for d in (run_dir, never_stopped))
+    assert ours.keys() == theirs.keys() and all(torch.equal(ours[k], theirs[k]) for k in ours)
+
+
+def test_killed_process_workers_resume_bit_for_bit(never_stopped, tmp_path):
+    """Each worker's env, carrier and torch RNG are in the checkpoint (TorchRL's map_fn)."""
+    resumed = _kill_at_a_checkpoint_and_resume(WORKERS, tmp_path / "run")
+    assert "not bit for bit" not in resumed.stderr
+    _same_run(tmp_path / "run", never_stopped)
+
+
+def test_a_killed_ray_run_resumes_bit_for_bit(cluster, never_stopped, tmp_path):
+    address, env = cluster
+    args = [*WORKERS, "collector.backend=ray", f"collector.ray.address={address}"]
+    resumed = _kill_at_a_checkpoint_and_resume(args, tmp_path / "run", env=env)
+    assert "not bit for bit" not in resumed.stderr
+    _same_run(tmp_path / "run", never_stopped)  # Ray and processes: the same run
 
 
 def test_sweeps_through_the_ray_and_submitit_launchers_run_the_same_jobs(cluster, tmp_path):

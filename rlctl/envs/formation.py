@@ -171,6 +171,18 @@ class DroneFormationEnv(EnvBase):
         self._plan = SwarmPlan(saved["seg_end"].to(dev).clone(), saved["seg_rate"].to(dev).clone())
         self.rng.set_state(saved["episode_stream"])
 
+    @staticmethod
+    def process_rng_state() -> torch.Tensor:
+        """The torch RNG of the process this env is stepped in. In a collector worker that
+        is the worker's exploration noise and random-phase actions, which its checkpoint
+        must hold too; TorchRL reaches a worker's env, not its process."""
+        return torch.get_rng_state()
+
+    @staticmethod
+    def load_process_rng_state(state: torch.Tensor) -> None:
+        """Put back what ``process_rng_state`` returned."""
+        torch.set_rng_state(state)
+
     def join_time_bound(self) -> torch.Tensor:
         """Per env, the certified lower bound on the time to join of the episodes just
         reset (s; ``rlctl.sim.bounds``): no compliant controller joins sooner."""
