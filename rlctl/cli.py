@@ -22,7 +22,14 @@ from omegaconf.errors import OmegaConfBaseException
 
 from rlctl.analysis import job as analysis_jobs
 from rlctl.apps import view
-from rlctl.apps.preflight import check_renamed, lock_dir, lock_run_dir, preflight
+from rlctl.apps.help import command_help
+from rlctl.apps.preflight import (
+    check_optional_groups,
+    check_renamed,
+    lock_dir,
+    lock_run_dir,
+    preflight,
+)
 from rlctl.apps.reproduce import run_reproduce
 from rlctl.apps.sweep import record_failure, record_success
 from rlctl.certify import job as certify_job
@@ -206,6 +213,11 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(2)
     command, rest = args[0], args[1:]
     user_errors(command)(check_renamed)(rest)
+    user_errors(command)(check_optional_groups)(command, rest)
+    if {"--help", "-h"} & set(rest):  # with overrides: the defaults they give (experiment=)
+        overrides = [a for a in rest if a not in ("--help", "-h")]
+        print(user_errors(command)(command_help)(command, SUMMARIES[command], overrides))
+        return
     if command == "reproduce":  # the documented short form
         rest = ["quick=true" if a == "--quick" else a for a in rest]
     register_schemas()

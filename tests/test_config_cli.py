@@ -8,7 +8,8 @@ import pytest
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigKeyError, ValidationError
 
-from rlctl.cli import COMMANDS, PLAIN_COMMANDS, main
+from rlctl.apps.help import command_help
+from rlctl.cli import COMMANDS, PLAIN_COMMANDS, SUMMARIES, main
 from rlctl.evaluate import job
 from rlctl.evaluate.job import run_eval, to_eval_config
 from rlctl.output.atomic import atomic_path
@@ -151,11 +152,32 @@ def test_renamed_keys_fail_in_one_line_naming_the_new_key(tmp_path, old, new):
     assert "Traceback" not in run.stderr and not (tmp_path / "run").exists()
 
 
-def test_help_lists_the_config_groups():
+def test_help_lists_the_groups_it_uses_and_what_each_key_means():
     run = subprocess.run([RLCTL, "eval", "--help"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    assert "env: default" in run.stdout and "supervisor: default, handoff, paper" in run.stdout
-    assert "batch_size: 1024" in run.stdout and "cone_margin: 10.0" in run.stdout
+    out = run.stdout
+    assert "  env: default\n" in out and "  supervisor: default, handoff, paper\n" in out
+    assert "algo:" not in out and "_schema" not in out  # eval trains nothing; no schema entries
+    assert "  batch_size = 1024\n      Episodes simulated in one batch" in out
+    assert "  control.cone_margin = 10.0\n      The compliant cone" in out
+    assert "submitit_local" in out  # the plugins' launchers, as Hydra sees them
+
+
+@pytest.mark.parametrize("command", list(COMMANDS))
+def test_every_key_of_every_command_says_what_it_means(command):
+    """Each key line is followed by its schema docstring: a new field without one fails."""
+    lines = command_help(command, SUMMARIES[command]).splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("keys (")) + 1
+    block = lines[start : lines.index("", start)]
+    keys = [i for i, line in enumerate(block) if not line.startswith("      ")]
+    undocumented = [block[i] for i in keys if not block[i + 1 : i + 2] or i + 1 in keys]
+    assert keys and not undocumented, undocumented
+
+
+def test_train_help_shows_the_chosen_algorithm_and_where_a_group_is_mounted():
+    out = command_help("train", SUMMARIES["train"])
+    assert "  algo.utd_ratio = 0.05\n      Gradient updates per collected frame." in out
+    assert "  train_eval: default  (keys eval.*)" in out
 
 
 def test_rlctl_help_has_a_line_per_command(capsys):

@@ -14,6 +14,7 @@ import fcntl
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.types import RunMode
 from omegaconf import OmegaConf, open_dict
@@ -55,6 +56,35 @@ def check_renamed(overrides: list[str]) -> None:
     for o in _parsed(overrides):
         if o.key_or_group in RENAMED:
             raise ConfigError(f"{o.key_or_group} was renamed: use {RENAMED[o.key_or_group]}")
+
+
+def check_optional_groups(command: str, overrides: list[str]) -> None:
+    """Refuse an option of an ``optional`` group (``experiment``, ``hparams_search``) that
+    does not exist: Hydra skips it silently, so ``experiment=typo`` would train the default
+    variant (multiruns included)."""
+    config = CONF_DIR + f"/{CONFIG_NAMES.get(command, command)}.yaml"
+    defaults = OmegaConf.load(config).get("defaults", [])
+    optional = {
+        k.removeprefix("optional ").partition("@")[0]
+        for entry in defaults
+        if OmegaConf.is_dict(entry)
+        for k in entry
+        if k.startswith("optional ")
+    }
+    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+        loader = GlobalHydra.instance().config_loader()
+        for o in _parsed(overrides):
+            if o.key_or_group not in optional or o.is_delete():
+                continue
+            known = [n for n in loader.get_group_options(o.key_or_group) if "_schema" not in n]
+            chosen = o.sweep_string_iterator() if o.is_sweep_override() else [o.value()]
+            for name in chosen:
+                require(
+                    str(name) in known,
+                    o.key_or_group,
+                    name,
+                    f"one of {known} (~{o.key_or_group}: none)",
+                )
 
 
 def _value(overrides: list[str], key: str):

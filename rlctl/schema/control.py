@@ -33,8 +33,14 @@ class SafeguardSpec:
     """YAML group ``safeguards``: which rules are on and their thresholds."""
 
     direction: bool = True
+    """When the heading or the command leaves the compliant cone, PROPORTIONAL (at ``gain``)
+    flies until both are back inside."""
     speed: bool = True
+    """v_min while the drone is ahead of its set position, v_max behind, PROPORTIONAL's
+    speed within ``speed_band`` of it."""
     convergence: bool = True
+    """PROPORTIONAL flies within ``handoff_distance`` and whenever a command would close
+    slower than ``progress_ratio`` x PROPORTIONAL's."""
     speed_band: float = 500.0
     """Half-width of the along-track band where PROPORTIONAL sets the speed (m)."""
     handoff_distance: float = 1500.0
@@ -58,6 +64,7 @@ class OptimalSpec:
     """YAML key ``optimal``: the sampling MPC (a member of the ``reference``)."""
 
     candidates: int = 32
+    """Plans sampled per episode and step (two-segment headings and speeds)."""
     horizon: int = 15
     """Control steps looked ahead. 15 beats 30 in tight turns (turning, 64 episodes: 117.8
     vs 105.8 m/s) and ties elsewhere (spawn_ahead 128.8 both), at half the cost."""

@@ -34,7 +34,11 @@ class RewardSpec:
     """YAML group ``reward``: the terms of ``rlctl.envs.transforms.FormationReward``."""
 
     distance_weight: float = 1.0
+    """w_d: each step costs w_d d / (d + env.distance_scale), d the distance to the set
+    position, so the sooner the drone joins the higher the return."""
     violation_penalty: float = 10.0
+    """w_v: the cost of a step whose velocity points against the swarm's
+    (d_swarm . d_drone < 0)."""
     closing_weight: float = 0.0
     """Weight of the distance closed per step, in units of swarm_speed * dt."""
 

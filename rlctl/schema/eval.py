@@ -44,15 +44,22 @@ class EvalConfig:
     scenario: dict[str, ScenarioSpec] = field(default_factory=dict)
     """The scenario library; ``scenarios`` picks from it."""
     scenarios: list[str] = field(default_factory=lambda: ["catch_up", "spawn_ahead"])
+    """The library scenarios flown, each a table."""
     controllers: list[str] = field(default_factory=lambda: ["proportional"])
+    """Registry names (``rlctl.policies.registry``): the laws, ``NAME+safeguards``, ``rl``
+    (``policy``), ``grid`` and ``supervised`` (``grid``), ``optimal``, ``reference``."""
     episodes: int = 500
+    """Episodes per scenario and controller (the same episodes for every controller)."""
     batch_size: int = 1024
     """Episodes simulated in one batch; ``episodes`` is split into batches of this size."""
     seed: int = 0
+    """Seed of the episodes: each one's start and random stream derive from (seed,
+    scenario, episode index) alone."""
     zigzag_threshold: float = 5.0
     """Heading sign changes count as a zigzag only beyond +-threshold degrees."""
     record: RecordSpec = field(default_factory=RecordSpec)
     progress: bool = True
+    """A progress bar on stderr."""
     policy: str | None = None
     """Trained policy (policy file or training run directory) for the ``rl`` controller."""
     grid: str | None = None

@@ -22,6 +22,7 @@ class ReproduceConfig(EvalConfig):
     safeguards, and SUPERVISED RL allocates it (paper III.B.c, III.C)."""
     discretization: GridSpec = field(default_factory=GridSpec)
     worst_case_episodes: int = 2000
+    """Episodes of the worst-case table (the paper's 2000)."""
     quick: bool = False
     """A few episodes per table, for CI (``rlctl reproduce --quick``)."""
     out: str | None = None

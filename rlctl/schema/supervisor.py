@@ -43,7 +43,10 @@ class SupervisorSpec:
     """The allocation map: a name and its zones (``supervisor=paper`` for the paper's)."""
 
     name: str = "default"
+    """The map's name, as recorded in outputs."""
     zones: list[ZoneSpec] = field(default_factory=default_zones)
+    """Zones: a bearing and a distance range from the set position, and the controller
+    that flies there; every point must lie in exactly one zone."""
     trust_map: str | None = None
     """A ``trust_map.pt`` from ``rlctl certify`` of the grid's policy: ``rl`` zones fly the
     grid only in cells where the certificate proved every property; elsewhere PROPORTIONAL."""

@@ -18,6 +18,7 @@ class VariantSpec:
     """``variant``: what the network decides."""
 
     name: str = "full_action"
+    """The variant's name, as recorded in run names and tables."""
     heading_only: bool = False
     """The network outputs the heading only; the speed safeguard sets the speed."""
     safeguards: bool = False
@@ -29,8 +30,11 @@ class AlgoSpec:
     """``algo``: the fields every algorithm has; ``algo=sac|ppo`` picks a subclass."""
 
     name: str = "sac"
+    """The algorithm: ``sac`` or ``ppo`` (set by the ``algo`` group)."""
     gamma: float = 0.99
+    """Discount per control step."""
     batch_size: int = 256
+    """Transitions per gradient step."""
 
     def validate(self, cfg: TrainConfig) -> None:
         """Raise ``ConfigError`` on a bad field; ``cfg`` gives limits other groups set."""
@@ -43,10 +47,13 @@ class SacSpec(AlgoSpec):
 
     name: str = "sac"
     tau: float = 0.005
+    """Polyak rate of the target critics per update."""
     alpha_init: float = 1.0
+    """Initial entropy temperature (learned)."""
     target_entropy: float | None = None
     """SAC entropy target; None = -dim(action) (TorchRL's "auto"). Lower = less noise."""
     batch_size: int = 256
+    """Transitions sampled from the replay buffer per update."""
     utd_ratio: float = 0.05
     """Gradient updates per collected frame."""
     compile: bool = False
@@ -73,10 +80,15 @@ class PpoSpec(AlgoSpec):
 
     name: str = "ppo"
     batch_size: int = 1024
+    """Minibatch of a collected batch per gradient step."""
     clip_epsilon: float = 0.2
+    """PPO's clip on the probability ratio."""
     gae_lambda: float = 0.95
+    """GAE's lambda (bias-variance trade-off of the advantage)."""
     ppo_epochs: int = 4
+    """Passes over each collected batch."""
     entropy_coef: float = 0.001
+    """Weight of the entropy bonus."""
 
     def validate(self, cfg: TrainConfig) -> None:
         """Also ``batch_size`` within a collected batch, and the clip, GAE and epoch ranges."""
@@ -102,7 +114,9 @@ class ModelSpec:
     """YAML group ``model``: hidden layer sizes and activation of the actor and critic MLPs."""
 
     hidden: list[int] = field(default_factory=lambda: [128, 128])
+    """Hidden layer widths of the actor and of each critic."""
     activation: str = "relu"
+    """Activation between the layers: ``relu``, ``tanh`` or ``elu``."""
 
 
 @dataclass
@@ -125,15 +139,20 @@ class CollectorSpec:
     """
 
     num_envs: int = 64
+    """Drones simulated side by side (one batched env)."""
     frames_per_batch: int = 1024
+    """Env steps (all envs together) per collected batch."""
     total_frames: int = 200_000
+    """Env steps of the whole run."""
     init_random_frames: int = 5000
+    """Env steps flown with uniformly random actions before the policy acts (SAC)."""
     workers: int = 1
     """Collectors, ``num_envs`` split evenly; worker k's envs and RNG are seeded ``seed + k``."""
     backend: str = "local"
     """``local``: in this process (1 worker) or one process per worker; ``ray``: one Ray
     actor per worker on the cluster at ``ray.address`` (TorchRL's ``Collector`` backends)."""
     ray: RaySpec = field(default_factory=RaySpec)
+    """Where the Ray collectors run."""
 
 
 @dataclass
@@ -141,6 +160,7 @@ class ReplayBufferSpec:
     """YAML group ``replay_buffer``: capacity in transitions (SAC; PPO keeps none)."""
 
     size: int = 300_000
+    """Transitions kept; the oldest are overwritten."""
 
 
 @dataclass
@@ -148,7 +168,9 @@ class OptimSpec:
     """YAML group ``optim``: Adam learning rate and weight decay of the networks."""
 
     lr: float = 3e-4
+    """Adam's learning rate (actor, critics and temperature)."""
     weight_decay: float = 0.0
+    """Adam's L2 weight decay of the networks (not of the temperature)."""
 
 
 @dataclass
@@ -169,15 +191,21 @@ class TrainEvalSpec:
     """
 
     interval_frames: int = 50_000
+    """Frames between two periodic evaluations."""
     episodes: int = 100
+    """Episodes per scenario of a periodic evaluation."""
     batch_size: int = 1024
     """Evaluation episodes simulated in one batch (periodic and final)."""
     scenarios: list[str] = field(default_factory=lambda: ["spawn_ahead", "catch_up"])
+    """Scenarios of the periodic evaluation; the first one scores ``best_policy.pt``."""
     final_episodes: int = 500
+    """Episodes per scenario and controller of the final ``rlctl eval``."""
     final_scenarios: list[str] = field(
         default_factory=lambda: ["catch_up", "spawn_ahead", "full_trajectory"]
     )
+    """Scenarios of the final ``rlctl eval``."""
     final_controllers: list[str] = field(default_factory=lambda: ["rl", "proportional", "pursuit"])
+    """Controllers of the final ``rlctl eval`` (``rl`` = the policy just trained)."""
 
 
 @dataclass
@@ -189,7 +217,9 @@ class TrainConfig:
     control: ControlSpec = field(default_factory=ControlSpec)
     safeguards: SafeguardSpec = field(default_factory=SafeguardSpec)
     scenario: dict[str, ScenarioSpec] = field(default_factory=dict)
+    """The scenario library; ``train_scenario`` and the evaluations pick from it."""
     train_scenario: str = "train"
+    """The library scenario the training episodes are drawn from."""
     variant: VariantSpec = field(default_factory=VariantSpec)
     algo: AlgoSpec = field(default_factory=AlgoSpec)
     """Typed as the base so that ``algo=ppo`` can replace the SAC default (Hydra merge)."""
@@ -200,12 +230,15 @@ class TrainConfig:
     logger: LoggerSpec = field(default_factory=LoggerSpec)
     eval: TrainEvalSpec = field(default_factory=TrainEvalSpec)
     seed: int = 0
+    """Seed of the networks, the exploration noise and the training episodes."""
     checkpoint_interval: int = 20_000
     """Frames between two checkpoints."""
     resume: str | None = None
     """A run directory to continue."""
     progress: bool = True
+    """A progress bar on stderr."""
     zigzag_threshold: float = 5.0
+    """Heading sign changes count as a zigzag only beyond +-threshold degrees (evaluations)."""
     device: str = "cpu"
     """Where the envs, the networks, the losses and the replay buffer live: cpu, cuda[:N]
     or auto (``rlctl.schema.device``); collector workers build their envs there too."""

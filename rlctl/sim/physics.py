@@ -25,12 +25,20 @@ class FlightLimits:
     """
 
     swarm_speed: float = 140.0
+    """V_s, the swarm's speed along its path (m/s)."""
     v_min: float = 70.0
+    """The drone's slowest airspeed (m/s): a fixed wing cannot hover or back."""
     v_max: float = 200.0
+    """The drone's fastest airspeed (m/s)."""
     a_max: float = 10.0
+    """Largest change of speed per second (m/s^2)."""
     a_lat_max: float = 30.0
+    """Largest lateral acceleration (m/s^2): turn rate a_lat_max / v at speed v."""
     dt: float = 1.0
+    """Control step (s): one command per step."""
     substeps: int = 5
+    """Integration sub-steps per control step; at least what the direction guarantee needs
+    (the validator names the bound)."""
 
     @property
     def max_turn_rate(self) -> float:

@@ -22,6 +22,7 @@ class ScenarioSpec:
     """One scenario; every field is a YAML key under ``scenario``."""
 
     name: str = "train"
+    """The scenario's key in the library, as it appears in every table."""
     along: list[float] = field(default_factory=lambda: [-30000.0, 30000.0])
     """Spawn offset from the set position along the swarm velocity (m, > 0 = ahead)."""
     lateral: list[float] = field(default_factory=lambda: [0.0, 20000.0])
@@ -33,9 +34,9 @@ class ScenarioSpec:
     offset_max: float = 2000.0
     """Formation offsets are uniform in [-offset_max, offset_max]^2 (m)."""
     end_distance: float = 1500.0
-    """Joined when closer than this (m) ..."""
+    """Joined when closer than this to the set position (m), and as fast (``speed_tolerance``)."""
     speed_tolerance: float | None = 0.05
-    """... and |v_drone - v_swarm| (vector difference) < speed_tolerance * swarm_speed;
+    """Joined also needs |v_drone - v_swarm| (vector difference) < speed_tolerance * swarm_speed;
     null = the distance alone ends the episode (the benchmark tables time the approach)."""
     max_steps: int | None = None
     """Time limit in control steps; null = env.max_steps."""
