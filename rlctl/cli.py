@@ -215,7 +215,7 @@ def main(argv: list[str] | None = None) -> None:
     user_errors(command)(check_renamed)(rest)
     user_errors(command)(check_optional_groups)(command, rest)
     if {"--help", "-h"} & set(rest):  # with overrides: the defaults they give (experiment=)
-        overrides = [a for a in rest if a not in ("--help", "-h")]
+        overrides = [a for a in rest if not a.startswith("-")]  # -m, --quick: not keys
         print(user_errors(command)(command_help)(command, SUMMARIES[command], overrides))
         return
     if command == "reproduce":  # the documented short form

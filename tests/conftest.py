@@ -41,9 +41,11 @@ TINY_TRAIN = [
 register_schemas()
 # Under pytest-xdist each worker takes one core, and so do the CLI runs it starts
 # (OMP_NUM_THREADS is inherited): two workers on two cores, not four threads fighting.
-_THREADS = 1 if os.environ.get("PYTEST_XDIST_WORKER") else 2
-os.environ.setdefault("OMP_NUM_THREADS", str(_THREADS))
-torch.set_num_threads(_THREADS)
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ["OMP_NUM_THREADS"] = "1"  # set outright: the controller's value is inherited
+    torch.set_num_threads(1)
+else:
+    torch.set_num_threads(2)
 
 
 def compose_raw(overrides=()):
@@ -84,11 +86,10 @@ def blueprint_queries(rrd) -> list[list[str]]:
 
 def pytest_collection_modifyitems(items):
     """The files with the most slow tests first: pytest-xdist hands out whole files in
-    this order, and the long ones started last would leave a core idle at the end."""
-    slow: dict[str, int] = {}
+    this order (``--no-loadscope-reorder``: not by test count), and the long ones started
+    last would leave a core idle at the end."""
+    slow: dict[Path, int] = {}
     for item in items:
-        slow[item.fspath.strpath] = slow.get(item.fspath.strpath, 0) + bool(
-            item.get_closest_marker("slow")
-        )
+        slow[item.path] = slow.get(item.path, 0) + bool(item.get_closest_marker("slow"))
     order = {path: rank for rank, path in enumerate(slow)}
-    items.sort(key=lambda item: (-slow[item.fspath.strpath], order[item.fspath.strpath]))
+    items.sort(key=lambda item: (-slow[item.path], order[item.path]))

@@ -109,6 +109,7 @@ def _kill_at_a_checkpoint_and_resume(args, run_dir, env=None):
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     assert proc.wait() == -signal.SIGKILL, "the run ended before it was killed"
+    assert not (run_dir / "checkpoints" / f"{1536:012d}").exists()  # frames left to resume
     return _rlctl("train", *args, f"resume={run_dir}", env=env)
 
 

@@ -9,7 +9,13 @@ import sys
 import pytest
 import torch
 
-from rlctl.apps.preflight import _resume_overrides, _value, lock_dir, lock_run_dir
+from rlctl.apps.preflight import (
+    _resume_overrides,
+    _value,
+    check_optional_groups,
+    lock_dir,
+    lock_run_dir,
+)
 from rlctl.cli import main
 from rlctl.schema.checks import ConfigError
 from rlctl.train.checkpoint import latest_checkpoint, restore_best_policy, save_checkpoint
@@ -293,3 +299,15 @@ def test_a_bad_job_in_a_multirun_is_recorded_and_the_others_run(tmp_path):
     assert "max_steps=0 is invalid" in (sweep / "0" / "FAILED").read_text()
     assert (sweep / "1" / "metrics.csv").exists()
     assert "1 of 2 jobs not ok" in (sweep / "sweep.md").read_text()
+
+
+def test_an_optional_group_takes_every_existing_option_and_glob_sweeps():
+    for overrides in (
+        ["experiment=sac_full_action"],
+        ["-m", "experiment=glob(sac_*)"],
+        ["-m", "experiment=sac_full_action,ppo_full_action"],
+        ["~experiment"],
+    ):
+        check_optional_groups("train", overrides)  # no ConfigError
+    with pytest.raises(ConfigError, match="experiment='nope' is invalid"):
+        check_optional_groups("train", ["experiment=nope"])

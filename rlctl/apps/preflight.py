@@ -71,12 +71,15 @@ def check_optional_groups(command: str, overrides: list[str]) -> None:
         for k in entry
         if k.startswith("optional ")
     }
+    items = [o for o in overrides if o[:1] != "-" and "=" in o]
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
-        loader = GlobalHydra.instance().config_loader()
-        for o in _parsed(overrides):
+        loader = GlobalHydra.instance().config_loader()  # glob() sweeps need it to expand
+        for o in OverridesParser.create(config_loader=loader).parse_overrides(items):
             if o.key_or_group not in optional or o.is_delete():
                 continue
-            known = [n for n in loader.get_group_options(o.key_or_group) if "_schema" not in n]
+            known = [
+                n for n in loader.get_group_options(o.key_or_group) if not n.endswith("_schema")
+            ]
             chosen = o.sweep_string_iterator() if o.is_sweep_override() else [o.value()]
             for name in chosen:
                 require(

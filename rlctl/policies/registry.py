@@ -151,7 +151,8 @@ def _intercept(aim: float) -> Factory:
     at its own 89.5 deg edge the direction rule would fly PROPORTIONAL's heading instead."""
 
     def make(ctx, seed, scenario, safeguards):
-        edge = 90.0 - ctx.control.cone_margin if safeguards else EDGE_DEG
+        guarded = safeguards and ctx.safeguards.direction
+        edge = 90.0 - ctx.control.cone_margin if guarded else EDGE_DEG
         return Intercept(ctx.limits, ctx.control, scenario.end_distance, aim, edge_deg=edge)
 
     return _baseline(make)

@@ -96,7 +96,8 @@ class CertifyConfig:
     grid: GridSpec = field(default_factory=GridSpec)
     """The domain and its cells (the analysis grid of ``rlctl analyze``)."""
     properties: list[str] = field(default_factory=lambda: list(PROPERTY_NAMES))
-    """The properties proven or refuted on every cell (``rlctl.certify.properties``)."""
+    """The properties checked on every cell: proven, refuted or left unknown
+    (``rlctl.certify.properties``)."""
     thresholds: Thresholds = field(default_factory=Thresholds)
     refine: RefineSpec = field(default_factory=RefineSpec)
     reach: ReachSpec = field(default_factory=ReachSpec)

@@ -33,8 +33,8 @@ class SafeguardSpec:
     """YAML group ``safeguards``: which rules are on and their thresholds."""
 
     direction: bool = True
-    """When the heading or the command leaves the compliant cone, PROPORTIONAL (at ``gain``)
-    flies until both are back inside."""
+    """When the heading or the command leaves the compliant cone, PROPORTIONAL flies until
+    both are back inside."""
     speed: bool = True
     """v_min while the drone is ahead of its set position, v_max behind, PROPORTIONAL's
     speed within ``speed_band`` of it."""

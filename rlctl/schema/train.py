@@ -139,7 +139,7 @@ class CollectorSpec:
     """
 
     num_envs: int = 64
-    """Drones simulated side by side (one batched env)."""
+    """Drones simulated side by side (split evenly over ``workers`` batched envs)."""
     frames_per_batch: int = 1024
     """Env steps (all envs together) per collected batch."""
     total_frames: int = 200_000
@@ -205,7 +205,7 @@ class TrainEvalSpec:
     )
     """Scenarios of the final ``rlctl eval``."""
     final_controllers: list[str] = field(default_factory=lambda: ["rl", "proportional", "pursuit"])
-    """Controllers of the final ``rlctl eval`` (``rl`` = the policy just trained)."""
+    """Controllers of the final ``rlctl eval`` (``rl``: this run's ``best_policy.pt`` if any)."""
 
 
 @dataclass

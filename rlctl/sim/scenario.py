@@ -22,7 +22,7 @@ class ScenarioSpec:
     """One scenario; every field is a YAML key under ``scenario``."""
 
     name: str = "train"
-    """The scenario's key in the library, as it appears in every table."""
+    """A label of the scenario (the tables name a scenario by its library key)."""
     along: list[float] = field(default_factory=lambda: [-30000.0, 30000.0])
     """Spawn offset from the set position along the swarm velocity (m, > 0 = ahead)."""
     lateral: list[float] = field(default_factory=lambda: [0.0, 20000.0])

@@ -34,7 +34,7 @@ def capture(collector) -> dict:
         rngs = collector.map_fn(f"{ENV}.process_rng_state")
         carriers = collector.get_distant_attr("_carrier")
         workers = [
-            {"env": s, "torch_rng": r, "carrier": c.cpu().to_dict()}
+            {"env": s, "torch_rng": r, "carrier": c.cpu().clone().to_dict()}  # not shared
             for s, r, c in zip(states, rngs, carriers, strict=True)
         ]
         saved = {"workers": workers}

@@ -118,7 +118,8 @@ class Trainer:
         remaining = cfg.collector.total_frames - s.frames
         if remaining > 0:
             random_frames = max(0, self.algo.init_random_frames - s.frames)
-            # a resumed run's workers draw new episodes and noise: seeds moved on by its frames
+            # seeds moved on by the frames done: what a resume whose checkpoint holds no
+            # episodes in flight starts from (one that holds them puts them back)
             worker_seed = cfg.seed + (s.frames if self.resumed else 0)
             collector = make_collector(
                 cfg, self.env, self.actor, remaining, random_frames, worker_seed
