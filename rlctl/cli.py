@@ -196,6 +196,15 @@ def _argv(argv: list[str]):
         sys.argv = saved
 
 
+def _print_to_pipe(text: str) -> None:
+    """Print ``text``; a reader that stops early (``rlctl train --help | head``) is not an
+    error worth a traceback (Python's documented SIGPIPE handling)."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
 def main(argv: list[str] | None = None) -> None:
     """Dispatch ``rlctl <command>``; ``argv`` excludes the program name (default: ``sys.argv[1:]``).
 
@@ -203,7 +212,7 @@ def main(argv: list[str] | None = None) -> None:
     """
     args = sys.argv[1:] if argv is None else list(argv)
     if args in (["--help"], ["-h"]):
-        print(USAGE)
+        _print_to_pipe(USAGE)
         return
     if args and args[0] in PLAIN_COMMANDS:
         PLAIN_COMMANDS[args[0]](args[1:])
@@ -216,7 +225,7 @@ def main(argv: list[str] | None = None) -> None:
     user_errors(command)(check_optional_groups)(command, rest)
     if {"--help", "-h"} & set(rest):  # with overrides: the defaults they give (experiment=)
         overrides = [a for a in rest if not a.startswith("-")]  # -m, --quick: not keys
-        print(user_errors(command)(command_help)(command, SUMMARIES[command], overrides))
+        _print_to_pipe(user_errors(command)(command_help)(command, SUMMARIES[command], overrides))
         return
     if command == "reproduce":  # the documented short form
         rest = ["quick=true" if a == "--quick" else a for a in rest]
