@@ -41,7 +41,8 @@ TINY_TRAIN = [
 register_schemas()
 # Under pytest-xdist each worker computes on one core. The CLI runs a test starts keep
 # torch's default (every core): the worker waits on them, so its core is free. Measured
-# here, 2 workers: 1042 s of pytest with these threads, 1302 s with the CLI runs on 1.
+# here, 2 workers: 1042 s of pytest so (xdist's file order), 1302 s with the CLI runs on
+# 1 thread and the slow files first: two changes at once, on a machine whose speed varies.
 torch.set_num_threads(1 if os.environ.get("PYTEST_XDIST_WORKER") else 2)
 
 
