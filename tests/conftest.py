@@ -41,8 +41,8 @@ TINY_TRAIN = [
 register_schemas()
 # Under pytest-xdist each worker computes on one core. The CLI runs a test starts keep
 # torch's default (every core): the worker waits on them, so its core is free. Measured
-# here, 2 workers: 1042 s of pytest so (xdist's file order), 1302 s with the CLI runs on
-# 1 thread and the slow files first: two changes at once, on a machine whose speed varies.
+# here, 2 workers, xdist's own file order (most tests first): 1042 s of pytest; with the
+# CLI runs on 1 thread and the slow files first, 1302 s; slow files first alone, 1393 s.
 torch.set_num_threads(1 if os.environ.get("PYTEST_XDIST_WORKER") else 2)
 
 
@@ -80,14 +80,3 @@ def blueprint_queries(rrd) -> list[list[str]]:
                 if name.endswith(":query"):
                     queries += batch.column(name).to_pylist()
     return queries
-
-
-def pytest_collection_modifyitems(items):
-    """The files with the most slow tests first: pytest-xdist hands out whole files in
-    this order (``--no-loadscope-reorder``: not by test count), and the long ones started
-    last would leave a core idle at the end."""
-    slow: dict[Path, int] = {}
-    for item in items:
-        slow[item.path] = slow.get(item.path, 0) + bool(item.get_closest_marker("slow"))
-    order = {path: rank for rank, path in enumerate(slow)}
-    items.sort(key=lambda item: (-slow[item.path], order[item.path]))
