@@ -5,17 +5,20 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+import imageio.v3 as iio
 import numpy as np
 import pytest
 import torch
 from rerun.chunk import RrdReader
 
+from rlctl.evaluate.job import run_eval
 from rlctl.evaluate.metrics import EpisodeTracker
 from rlctl.evaluate.runner import EpisodeBatch, evaluate
 from rlctl.output.recording import APP_ID, recording_id
 from rlctl.record.episode import falling_edges, rising_edges
 from rlctl.record.eval_recording import episode_path, write_eval_recording
 from rlctl.record.plots import approach_speed_boxplot, box_data, learning_curve
+from rlctl.record.video import MAX_FRAMES
 
 from .conftest import eval_config
 
@@ -337,3 +340,33 @@ def test_the_recorded_episodes_can_be_the_worst_or_the_violating_ones(controller
             assert batch.metrics[key][i].item() == by_episode[episode][key], (episode, key)
         assert batch.traces["drone_pos"].shape[1] == len(chosen)
         assert batch.lengths[i].item() == by_episode[episode]["steps"]
+
+
+def test_record_video_writes_each_recorded_episode_as_a_gif(tmp_path):
+    """``record.video=true``: one GIF per recorded episode, its frames the episode's steps
+    in the swarm frame (the set point fixed at the centre, the drone moving)."""
+    cfg = eval_config(
+        "episodes=3",
+        "record.episodes=2",
+        "record.video=true",
+        "scenarios=[catch_up]",
+        "controllers=[proportional,random+safeguards]",
+    )
+    run_eval(cfg, tmp_path)
+    gifs = sorted((tmp_path / "videos").rglob("*.gif"))
+    names = [str(p.relative_to(tmp_path / "videos")) for p in gifs]
+    assert names == [
+        "catch_up/proportional/ep0.gif",
+        "catch_up/proportional/ep1.gif",
+        "catch_up/random+safeguards/ep0.gif",
+        "catch_up/random+safeguards/ep1.gif",
+    ]
+    assert not list(tmp_path.rglob("*.tmp"))  # written atomically
+    frames = iio.imread(gifs[0])
+    assert frames.shape[0] == MAX_FRAMES and frames.shape[1:3] == (256, 256)  # catch_up is long
+    set_point = (frames[..., :3] == (30, 160, 60)).all(-1)
+    drone = (frames[..., :3] == (20, 60, 200)).all(-1)
+    assert set_point[:, 128, 128].all()  # the set point stays at the centre
+    assert drone.reshape(len(frames), -1).any(1).all()  # the drone is in every frame
+    first, last = (np.argwhere(drone[i]).mean(0) for i in (0, -1))
+    assert np.linalg.norm(first - last) > 20  # and it moved across the frame

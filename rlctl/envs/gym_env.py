@@ -25,7 +25,7 @@ from omegaconf.errors import OmegaConfBaseException
 from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
 from rlctl.envs.render import draw_frame
-from rlctl.schema.checks import ConfigError
+from rlctl.schema.checks import ConfigError, require
 from rlctl.schema.control import SafeguardSpec
 from rlctl.schema.env import EnvSpec, RewardSpec, validate_env, validate_scenario
 from rlctl.sim.scenario import ScenarioSpec
@@ -58,12 +58,22 @@ def load_scenario(name: str) -> ScenarioSpec:
 
 
 def make_core(
-    scenario: str, env: dict | None, reward: dict | None, heading_only: bool, *, num_envs: int
+    scenario: str,
+    env: dict | None,
+    reward: dict | None,
+    heading_only: bool,
+    *,
+    num_envs: int,
+    max_steps: int | None = None,
 ):
-    """The batched TorchRL env behind both Gymnasium faces, its config checked first."""
+    """The batched TorchRL env behind both Gymnasium faces, its config checked first;
+    ``max_steps`` replaces the scenario's time limit (control steps)."""
     env_spec: EnvSpec = _structured(EnvSpec, "env", env)
     validate_env(env_spec)
     sc = load_scenario(scenario)
+    if max_steps is not None:
+        require(max_steps >= 1, "max_episode_steps", max_steps, ">= 1 or None")
+        sc.max_steps = max_steps
     validate_scenario(f"scenario.{scenario}", sc, env_spec)
     return make_env(
         env_spec,

@@ -24,7 +24,9 @@ from rlctl.envs.gym_env import make_core
 
 
 class DroneFormationVectorEnv(VectorEnv):
-    """N drones joining their formations; the keyword arguments are the single env's."""
+    """N drones joining their formations; the keyword arguments are the single env's, and
+    ``max_episode_steps`` (Gymnasium's name) replaces the scenario's time limit, as
+    ``gymnasium.make(..., max_episode_steps=k)`` does for the single env."""
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
@@ -36,12 +38,15 @@ class DroneFormationVectorEnv(VectorEnv):
         reward: dict | None = None,
         heading_only: bool = False,
         render_mode: str | None = None,
+        max_episode_steps: int | None = None,
     ):
         if render_mode is not None:  # frames come from the single env (render_mode=...)
             raise ValueError(f"render_mode={render_mode!r} is invalid: allowed None")
         self.render_mode = render_mode
         self.num_envs = num_envs
-        self._env = make_core(scenario, env, reward, heading_only, num_envs=num_envs)
+        self._env = make_core(
+            scenario, env, reward, heading_only, num_envs=num_envs, max_steps=max_episode_steps
+        )
         self._td = None
         self.single_observation_space = spaces.Box(-1.0, 1.0, (5,), np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1 if heading_only else 2,), np.float32)

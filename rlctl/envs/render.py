@@ -37,14 +37,23 @@ def _line(frame: np.ndarray, a: np.ndarray, b: np.ndarray, colour) -> None:
     frame[points[inside, 0], points[inside, 1]] = colour
 
 
-def draw_frame(trail: np.ndarray, rel_heading: float) -> np.ndarray:
+def fit_scale(trail: np.ndarray) -> float:
+    """Half the frame's width (m) that shows every finite point of ``trail`` [K, 2]."""
+    finite = trail[np.isfinite(trail).all(axis=1)]
+    return max(500.0, 1.15 * float(np.abs(finite).max(initial=0.0)))
+
+
+def draw_frame(
+    trail: np.ndarray, rel_heading: float, half_width: float | None = None
+) -> np.ndarray:
     """``trail`` [K, 2]: the drone minus its set position in the swarm frame (m), oldest
-    first; ``rel_heading`` (rad) the drone's heading relative to the swarm's."""
+    first; ``rel_heading`` (rad) the drone's heading relative to the swarm's. ``half_width``
+    (m) fixes the scale (a video keeps one); None fits it to the latest trail."""
     frame = np.full((SIZE, SIZE, 3), 255, dtype=np.uint8)
     trail = trail[np.isfinite(trail).all(axis=1)][-TRAIL:]
     if len(trail) == 0 or not math.isfinite(rel_heading):
         return frame  # nothing finite to draw
-    half_width = max(500.0, 1.15 * float(np.abs(trail).max()))
+    half_width = fit_scale(trail) if half_width is None else half_width
     centre = _pixels(np.zeros((1, 2)), half_width)[0]
     _line(frame, np.array([0, centre[1]]), np.array([SIZE - 1, centre[1]]), (225, 225, 225))
     _line(frame, np.array([centre[0], 0]), np.array([centre[0], SIZE - 1]), (225, 225, 225))

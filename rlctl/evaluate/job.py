@@ -19,6 +19,7 @@ from rlctl.policies.registry import (
 )
 from rlctl.record.eval_recording import write_eval_recording
 from rlctl.record.plots import allocation_map, approach_speed_boxplot
+from rlctl.record.video import write_episode_videos
 from rlctl.schema.eval import EvalConfig, validate_eval
 
 
@@ -63,6 +64,9 @@ def run_eval(
             dt=eval_cfg.env.dt,
             zones=zones,
         )
+    if eval_cfg.record.episodes > 0 and eval_cfg.record.video:
+        videos = write_episode_videos(run_dir / "videos", recorded, eval_cfg.env.dt)
+        say(f"videos: {len(videos)} GIFs in {run_dir / 'videos'}")
     if zones is not None:
         allocation_map(run_dir / "allocation_map.png", zones, eval_cfg.supervisor.name)
     say(table)

@@ -116,6 +116,14 @@ def _per_step(rec, path: str, ep: Episode, style, columns, per_step: int = 1) ->
     rec.send_columns(path, indexes=ep.time_columns(steps), columns=columns.partition(lengths))
 
 
+def swarm_frame_path(ep: Episode) -> np.ndarray:
+    """[length + 1, 2] float32: the drone minus its set point in the swarm's frame (m; x
+    along the swarm's velocity, y to its left), row by row."""
+    swarm_heading = torch.from_numpy(ep.get("drone_heading") - ep.get("rel_heading"))
+    gap = torch.from_numpy(ep.get("drone_pos") - ep.get("set_pos"))
+    return rotate(gap, -swarm_heading).numpy().astype(np.float32)
+
+
 def log_motion(rec: rr.RecordingStream, base: str, ep: Episode, color) -> None:
     """Moving drone, set point and swarm on the map; the swarm-frame view of the drone."""
     now = rr.components.Radius.ui_points(5.0)
@@ -128,9 +136,7 @@ def log_motion(rec: rr.RecordingStream, base: str, ep: Episode, color) -> None:
         style = rr.Points2D.from_fields(colors=colour, radii=now)
         _per_step(rec, f"{base}/map/now/{name}", ep, style, positions)
     rel_heading = ep.get("rel_heading")
-    swarm_heading = torch.from_numpy(ep.get("drone_heading") - rel_heading)
-    gap = torch.from_numpy(ep.get("drone_pos") - ep.get("set_pos"))
-    rel = rotate(gap, -swarm_heading).numpy().astype(np.float32)  # into the swarm frame
+    rel = swarm_frame_path(ep)
     strip = rr.LineStrips2D([rel], colors=color, radii=LINE_RADIUS)
     rec.log(f"{base}/frame/path", strip, static=True)
     origin = rr.Points2D([[0.0, 0.0]], colors=SET_POINT_COLOR, radii=now, labels=["set point"])

@@ -31,6 +31,9 @@ class RecordSpec:
     """Which: ``first`` (episodes 0..k-1), ``worst`` (the k unjoined or slowest), or
     ``violating`` (every episode that broke the constraint, up to 100, then the worst up to
     k). Chosen episodes are flown again with recording on: the same episodes exactly."""
+    video: bool = False
+    """Also write each recorded episode as ``videos/<scenario>/<controller>/ep<k>.gif``
+    (the swarm-frame view of the Gymnasium env's ``rgb_array`` frames)."""
 
 
 @dataclass
