@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
+import logging
 import os
 import sys
 from pathlib import Path
@@ -36,6 +37,7 @@ from rlctl.certify import job as certify_job
 from rlctl.compare import job as compare_job
 from rlctl.evaluate.job import run_eval
 from rlctl.output.atomic import atomic_write_text
+from rlctl.output.progress import mark_swept_keys
 from rlctl.output.provenance import run_provenance
 from rlctl.policies.files import ArtifactError
 from rlctl.schema.checks import ConfigError
@@ -205,6 +207,14 @@ def _print_to_pipe(text: str) -> None:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
+def _quiet_torchrl_info() -> None:
+    """TorchRL logs INFO lines to stdout that a user cannot act on ("Initialized
+    LazyTensorStorage ..."): keep its warnings only, here and in the workers it starts
+    (``RL_LOGGING_LEVEL``, TorchRL's own switch; a level the user set is kept)."""
+    level = os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")
+    logging.getLogger("torchrl").setLevel(level)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Dispatch ``rlctl <command>``; ``argv`` excludes the program name (default: ``sys.argv[1:]``).
 
@@ -221,6 +231,7 @@ def main(argv: list[str] | None = None) -> None:
         print(USAGE, file=sys.stderr)
         raise SystemExit(2)
     command, rest = args[0], args[1:]
+    _quiet_torchrl_info()
     user_errors(command)(check_renamed)(rest)
     user_errors(command)(check_optional_groups)(command, rest)
     if {"--help", "-h"} & set(rest):  # with overrides: the defaults they give (experiment=)
@@ -232,6 +243,8 @@ def main(argv: list[str] | None = None) -> None:
     register_schemas()
     rest = user_errors(command)(preflight)(command, rest)
     user_errors(command)(lock_run_dir)(rest)
+    if {"-m", "--multirun"} & set(rest):
+        mark_swept_keys([a for a in rest if not a.startswith("-")])
     with _argv([f"rlctl {command}", *rest]):
         COMMANDS[command]()
 

@@ -6,7 +6,12 @@ import pytest
 import torch
 from tensordict.nn import TensorDictModule
 
-from rlctl.analysis.consistency import ChecksSpec, analyze_controller, run_checks
+from rlctl.analysis.consistency import (
+    ChecksSpec,
+    analyze_controller,
+    run_checks,
+    sustained_share,
+)
 from rlctl.controllers.baselines import (
     CONTROLLER_KEYS,
     PAPER_GAIN,
@@ -14,12 +19,13 @@ from rlctl.controllers.baselines import (
     Proportional,
     proportional_command,
 )
+from rlctl.controllers.intercept import intercept_velocity
 from rlctl.controllers.safeguards import with_safeguards
 from rlctl.policies.registry import ControllerContext, make_controller
 from rlctl.schema.checks import ConfigError
 from rlctl.schema.control import SafeguardSpec
 from rlctl.schema.grid import GridSpec
-from rlctl.sim.physics import FlightLimits, normalize_command
+from rlctl.sim.physics import FlightLimits, closing_speed, normalize_command
 
 LIMITS = FlightLimits()
 CONTROL = ControlSpec(gain=PAPER_GAIN)
@@ -208,3 +214,30 @@ def test_consistency_report_gives_a_verdict_and_the_worst_cells_first():
     assert "Worst direction cells" in md and "| 30.0 |" in md
     _, clean = report_of(Proportional(LIMITS, CONTROL))
     assert "**Verdict: PASS**: no cell flagged." in clean and "Worst" not in clean
+
+
+def test_the_sustainable_closing_speed_is_the_relaxed_problems_and_an_optimal_command_reads_1():
+    """Straight swarm: v_max - V_s for a drone behind its set point, V_s for one ahead (it
+    can only let the swarm come, at +-90 deg), sqrt(v_max^2 - V_s^2) abeam; and the
+    relaxed optimum's velocity (INTERCEPT's) reads 1 wherever it is flyable as is."""
+    analysis = analyze_controller(Proportional_policy(), SPEC, LIMITS)
+    x, y, _ = SPEC.axes()
+    sustained = analysis.sustained_closing
+    ix0, iy0 = len(x) // 2, len(y) // 2
+    v_max, v_s = LIMITS.v_max, LIMITS.swarm_speed
+    assert sustained[0, iy0] == pytest.approx(v_max - v_s, rel=1e-4)  # drone behind
+    assert sustained[-1, iy0] == pytest.approx(v_s, rel=1e-4)  # drone ahead
+    assert sustained[ix0, 0] == pytest.approx(math.sqrt(v_max**2 - v_s**2), rel=1e-4)
+    assert (sustained <= analysis.best_closing + 1e-3).all()  # never above an instant's bound
+    share = sustained_share(analysis)
+    assert torch.isnan(share[ix0, iy0]).all() and not torch.isnan(share[ix0, 0]).any()
+    plane = torch.stack(torch.meshgrid(x, y, indexing="ij"), -1)
+    set_velocity = plane.new_tensor([v_s, 0.0]).expand_as(plane)
+    u, _ = intercept_velocity(plane, set_velocity, v_max)  # the relaxed optimum's velocity
+    closing = closing_speed(plane, u - set_velocity)
+    fast = u.norm(dim=-1) >= LIMITS.v_min  # flyable as is (below v_min it is time-shared)
+    fast[ix0, iy0] = False
+    ratio = closing[fast] / sustained[fast]
+    assert ratio.min() == pytest.approx(1.0, abs=1e-4) and ratio.max() == pytest.approx(
+        1.0, abs=1e-4
+    )

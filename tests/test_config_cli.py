@@ -180,6 +180,13 @@ def test_train_help_shows_the_chosen_algorithm_and_where_a_group_is_mounted():
     assert "  train_eval: default  (keys eval.*)" in out
 
 
+def test_help_lists_the_fields_of_a_list_of_specs():
+    out = command_help("eval", SUMMARIES["eval"])
+    assert "  supervisor.zones = [{'name': 'domain', 'controller': 'rl'" in out
+    for field in ("name", "controller", "bearing", "distance"):
+        assert f"\n  supervisor.zones[i].{field}\n      " in out  # each with its description
+
+
 def test_rlctl_help_has_a_line_per_command(capsys):
     main(["--help"])
     out = capsys.readouterr().out

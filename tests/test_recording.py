@@ -8,6 +8,7 @@ from pathlib import Path
 import imageio.v3 as iio
 import numpy as np
 import pytest
+import rerun.blueprint as rrb
 import torch
 from rerun.chunk import RrdReader
 
@@ -370,3 +371,22 @@ def test_record_video_writes_each_recorded_episode_as_a_gif(tmp_path):
     assert drone.reshape(len(frames), -1).any(1).all()  # the drone is in every frame
     first, last = (np.argwhere(drone[i]).mean(0) for i in (0, -1))
     assert np.linalg.norm(first - last) > 20  # and it moved across the frame
+
+
+def test_one_plot_legend_in_an_empty_corner_so_no_plot_is_covered(rrd):
+    """Every episode is a series: the distance plot alone shows the legend, top right
+    (where a falling distance leaves room); the other plots hide theirs."""
+    reader = RrdReader(rrd)
+    legends = []
+    for chunk in reader.store(store=reader.blueprints()[0]).stream().to_chunks():
+        if chunk.entity_path.endswith("/PlotLegend"):
+            batch = chunk.to_record_batch()
+            legends.append(
+                {
+                    n.split(":")[1]: batch.column(n).to_pylist()[0][0]
+                    for n in batch.schema.names
+                    if n.startswith("PlotLegend:")
+                }
+            )
+    right_top = rrb.components.Corner2D.RightTop.value
+    assert sorted(legends, key=str) == [{"corner": right_top}] + [{"visible": False}] * 3

@@ -2,6 +2,7 @@
 
 import csv
 import math
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -35,19 +36,38 @@ def _rlctl(*args, check=True):
 
 
 @pytest.fixture(scope="module")
-def sweep(tmp_path_factory):
+def sweep_run(tmp_path_factory):
+    """Four jobs on two joblib processes; (sweep directory, the run's stderr)."""
     sweep_dir = tmp_path_factory.mktemp("sweep") / "s"
-    _rlctl(
+    run = _rlctl(
         "train",
         "-m",
         "experiment=sac_full_action,sac_heading_safeguards",
         "seed=0,1",
         "hydra/launcher=joblib",
         "hydra.launcher.n_jobs=2",
-        *SWEEP_TINY,
+        *[a for a in SWEEP_TINY if a != "progress=false"],
         f"hydra.sweep.dir={sweep_dir}",
     )
-    return sweep_dir
+    return sweep_dir, run.stderr
+
+
+@pytest.fixture(scope="module")
+def sweep(sweep_run):
+    return sweep_run[0]
+
+
+def test_each_sweep_job_prints_whole_progress_lines_naming_it(sweep_run):
+    """Two jobs at once share stderr: no carriage-return redraws, each line names its job
+    and overrides, and every job reports both phases to their end."""
+    stderr = sweep_run[1]
+    assert "\r" not in stderr
+    lines = [line for line in stderr.splitlines() if "frame" in line]
+    assert lines and all(re.match(r"job [0-3] \(experiment=sac_\w+,seed=[01]", x) for x in lines)
+    for job in range(4):
+        mine = [x for x in lines if x.startswith(f"job {job} ")]
+        assert any(" random actions: 100% 256/256 frame " in x for x in mine), mine
+        assert any(" train: 100% 512/512 frame " in x for x in mine), mine
 
 
 def test_multirun_gives_each_job_its_run_directory(sweep):

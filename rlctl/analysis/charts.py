@@ -1,9 +1,11 @@
 """PNG charts of the local analysis (paper Fig. 7 and 8), one figure per heading slice.
 
 Left: heat map of the chosen speed. Middle: arrow field of the chosen heading (grey: the
-drone's own heading, coloured: the command), flagged cells marked. Right: the share of the
-best closing speed the physics allows that the command reaches, so an operator sees where
-the policy leaves speed on the table. The set position is at [0, 0]; the swarm flies to +x.
+drone's own heading, coloured: the command), flagged cells marked. Right: the command's
+closing speed as a share of the best one that can be sustained from that position (the
+relaxed problem's distance / earliest join), so an operator sees where the policy leaves
+speed on the table. An instant's bound (v_max abeam) cannot be kept, so it would
+understate every pace that can. The set position is at [0, 0]; the swarm flies to +x.
 """
 
 from __future__ import annotations
@@ -13,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from matplotlib.colors import ListedColormap
 
-from rlctl.analysis.consistency import CHECKS, GridAnalysis
+from rlctl.analysis.consistency import CHECKS, GridAnalysis, sustained_share
 from rlctl.output.figures import plt, save_figure
 from rlctl.sim.scenario import ScenarioSpec
 
@@ -22,6 +25,8 @@ MARKERS = {"symmetry": "s", "discontinuity": "D", "goal_progress": "o", "directi
 COLOURS = {"symmetry": "tab:orange", "discontinuity": "tab:purple", "goal_progress": "tab:red"}
 COLOURS["direction"] = "black"
 ARROWS_PER_AXIS = 21
+ABOVE_SUSTAINABLE = "tab:blue"
+"""Closing-share colour above 1: faster than the best pace that lasts."""
 AGAINST_SWARM = "magenta"
 """Arrow colour of a command beyond +-90 deg: against the swarm, not a saturated +-90."""
 
@@ -31,6 +36,14 @@ def heading_colours():
     cmap = plt.get_cmap("coolwarm").copy()
     cmap.set_over(AGAINST_SWARM)
     cmap.set_under(AGAINST_SWARM)
+    return cmap
+
+
+def share_colours():
+    """Red (opening) to green (the best pace that lasts); blue above it: faster than can
+    be kept, for a while (a weave's leg, abeam at v_max)."""
+    cmap = plt.get_cmap("RdYlGn").copy()
+    cmap.set_over(ABOVE_SUSTAINABLE)
     return cmap
 
 
@@ -47,7 +60,6 @@ def slice_figure(
     extent = [x[0] - a.spec.dx / 2000, x[-1] + a.spec.dx / 2000]
     extent += [y[0] - a.spec.dy / 2000, y[-1] + a.spec.dy / 2000]
     speed = a.speed[:, :, k].numpy().T
-    share = (a.closing[:, :, k] / a.best_closing.clamp_min(1e-6)).clamp(-1, 1).numpy().T
     fig, axes = plt.subplots(1, 3, figsize=(18, 6), constrained_layout=True)
     im = axes[0].imshow(
         speed, origin="lower", extent=extent, cmap="viridis", vmin=lim.v_min, vmax=lim.v_max
@@ -100,9 +112,7 @@ def slice_figure(
     ax.set_ylim(extent[2:])
     ax.set_title("heading (grey: drone, colour: chosen)")
 
-    im = axes[2].imshow(share, origin="lower", extent=extent, cmap="RdYlGn", vmin=-1, vmax=1)
-    fig.colorbar(im, ax=axes[2], label="closing speed / best compliant closing speed")
-    axes[2].set_title("share of the instantaneous physical limit")
+    _draw_share(fig, axes[2], a, k, extent)
     for axis in axes:
         axis.set_xlabel("x: drone - set position, along swarm (km)")
         axis.set_ylabel("y (km)")
@@ -112,6 +122,21 @@ def slice_figure(
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)
     fig.suptitle(f"{title}: drone heading {math.degrees(own):+.0f} deg relative to the swarm")
     save_figure(fig, path, dpi=110)
+
+
+def _draw_share(fig, ax, a: GridAnalysis, k: int, extent: list[float]) -> None:
+    """The command's closing speed / the best sustainable one; a command against the
+    swarm in magenta, as in the arrows: not compliant, whatever it closes."""
+    share = sustained_share(a)[:, :, k].numpy().T
+    im = ax.imshow(share, origin="lower", extent=extent, cmap=share_colours(), vmin=-1, vmax=1)
+    label = "closing / best sustainable (blue > 1, magenta: against)"
+    fig.colorbar(im, ax=ax, extend="max", label=label)
+    against = (a.heading[:, :, k].abs() > math.pi / 2 + 1e-6).numpy().T
+    if against.any():
+        mask = np.where(against, 1.0, np.nan)
+        solid = ListedColormap([AGAINST_SWARM])
+        ax.imshow(mask, origin="lower", extent=extent, cmap=solid, vmin=0, vmax=1)
+    ax.set_title("share of the best sustainable closing speed")
 
 
 def _draw_overrides(speed_axis, heading_axis, a: GridAnalysis, k: int, grid) -> None:

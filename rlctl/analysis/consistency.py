@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import torch
 
 from rlctl.analysis.discrete import controller_actions
+from rlctl.controllers.intercept import intercept_velocity
 from rlctl.schema.analysis import ChecksSpec
 from rlctl.schema.grid import GridSpec
 from rlctl.sim.physics import (
@@ -52,7 +53,12 @@ class GridAnalysis:
     closing: torch.Tensor
     """Closing speed of the commanded velocity toward the set position (m/s)."""
     best_closing: torch.Tensor
-    """Best closing speed any compliant velocity reaches at each position (m/s), ``[Nx, Ny]``."""
+    """Best closing speed any compliant velocity reaches at each position (m/s), ``[Nx, Ny]``:
+    an instant's, which may not last (abeam: v_max while falling behind)."""
+    sustained_closing: torch.Tensor
+    """Best closing speed that can be kept all the way in (m/s), ``[Nx, Ny]``: distance /
+    the relaxed problem's earliest join (INTERCEPT's straight line, ``intercept_velocity``),
+    which no compliant trajectory beats on average from that position (straight swarm)."""
     flags: dict[str, torch.Tensor] = field(default_factory=dict)
     overrides: dict[str, torch.Tensor] = field(default_factory=dict)
     """Cells where a safeguard rule replaced the controller's command, by rule
@@ -70,12 +76,23 @@ def analyze_controller(controller, spec: GridSpec, limits: FlightLimits) -> Grid
     plane = rel_pos[:, :, 0]
     bearing = torch.atan2(-plane[..., 1], -plane[..., 0])
     best = closing_speed_bound(bearing, limits)
+    set_velocity = plane.new_tensor([limits.swarm_speed, 0.0]).expand_as(plane)
+    _, join_time = intercept_velocity(plane, set_velocity, limits.v_max)
+    sustained = plane.norm(dim=-1) / join_time
     overrides = {
         rule: out[f"safeguard_{rule}"].reshape(heading.shape).bool()
         for rule in OVERRIDE_RULES
         if f"safeguard_{rule}" in out
     }
-    return GridAnalysis(spec, limits, heading, speed, closing, best, overrides=overrides)
+    return GridAnalysis(spec, limits, heading, speed, closing, best, sustained, overrides=overrides)
+
+
+def sustained_share(analysis: GridAnalysis) -> torch.Tensor:
+    """Closing speed / ``sustained_closing``, ``[Nx, Ny, Nt]``: 1 is the best pace that
+    lasts; above 1 is faster only for a while (a weave's leg, abeam at v_max); NaN at
+    the set position itself."""
+    sustained = analysis.sustained_closing[..., None]
+    return torch.where(sustained > 1e-6, analysis.closing / sustained, math.nan)
 
 
 def _neighbour_jump(values: torch.Tensor, angular: bool) -> torch.Tensor:

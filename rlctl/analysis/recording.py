@@ -5,8 +5,8 @@ heading relative to the swarm in whole degrees, so scrubbing reads -180 ... 175)
 
 - ``/analysis/maps/speed/image`` - chosen speed, a ``DepthImage`` (m/s, Viridis over
   [v_min, v_max]: hovering a cell reads its value);
-- ``/analysis/maps/best_closing/image`` - best compliant closing speed (static, m/s);
-- ``/analysis/maps/closing_share/image`` - command closing speed / best, an RGB ``Image``
+- ``/analysis/maps/sustained_closing/image`` - best sustainable closing speed (static, m/s);
+- ``/analysis/maps/closing_share/image`` - command closing speed / sustainable, an RGB ``Image``
   coloured as on the PNG charts (red -1 ... green +1);
 - every map and certificate image sits on the grid in km, north up (a static transform:
   pixel -> cell centre), as the heading field does;
@@ -30,8 +30,10 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+from matplotlib.colors import to_rgb
 
-from rlctl.analysis.consistency import CHECKS, GridAnalysis
+from rlctl.analysis.charts import AGAINST_SWARM, share_colours
+from rlctl.analysis.consistency import CHECKS, GridAnalysis, sustained_share
 from rlctl.output.figures import plt
 from rlctl.output.recording import NORTH_UP, open_recording
 from rlctl.schema.certify import verdict_rgb
@@ -45,8 +47,8 @@ FLAG_COLORS = {
 TIMELINE = "heading_deg"
 MAPS = {
     "speed": "chosen speed (m/s)",
-    "closing_share": "share of best closing",
-    "best_closing": "best closing speed (m/s)",
+    "closing_share": "share of the sustainable closing (blue: above)",
+    "sustained_closing": "sustainable closing speed (m/s)",
 }
 
 
@@ -60,9 +62,12 @@ def _place_in_km(rec, path: str, spec) -> None:
     rec.log(f"{path}/image", rr.Transform3D(translation=corner, scale=[dx, -dy, 1.0]), static=True)
 
 
-def _share_rgb(share: np.ndarray) -> np.ndarray:
-    """Closing share in [-1, 1] as RGB, the PNG charts' colour map."""
-    rgb = plt.get_cmap("RdYlGn")((np.clip(share, -1, 1) + 1) / 2)[..., :3]
+def _share_rgb(share: np.ndarray, against: np.ndarray) -> np.ndarray:
+    """Closing share as RGB in the PNG charts' colours (over 1: their blue; a command
+    against the swarm: their magenta, whatever it closes; NaN: grey)."""
+    rgb = share_colours()(plt.Normalize(-1, 1)(np.nan_to_num(share, nan=0.0)))[..., :3]
+    rgb[np.isnan(share)] = 0.5
+    rgb[against] = to_rgb(AGAINST_SWARM)
     return (255 * rgb).astype(np.uint8)
 
 
@@ -114,10 +119,10 @@ def _log_static(rec, a: GridAnalysis, report_md: str) -> None:
     )
     for name in MAPS:
         _place_in_km(rec, f"/analysis/maps/{name}", a.spec)
-    best = _image(a.best_closing.numpy()).astype(np.float32)
+    best = _image(a.sustained_closing.numpy()).astype(np.float32)
     best_range = (float(best.min()), float(best.max()))
     depth = rr.DepthImage(best, meter=1.0, colormap="Viridis", depth_range=best_range)
-    rec.log("/analysis/maps/best_closing/image", depth, static=True)
+    rec.log("/analysis/maps/sustained_closing/image", depth, static=True)
 
 
 def _log_slice(rec, a: GridAnalysis, k: int, own: float, share: np.ndarray, geometry) -> None:
@@ -132,7 +137,9 @@ def _log_slice(rec, a: GridAnalysis, k: int, own: float, share: np.ndarray, geom
     range_ = (a.limits.v_min, a.limits.v_max)
     depth = rr.DepthImage(speed, meter=1.0, colormap="Viridis", depth_range=range_)
     rec.log("/analysis/maps/speed/image", depth)
-    rec.log("/analysis/maps/closing_share/image", rr.Image(_share_rgb(_image(share[:, :, k]))))
+    against = _image((a.heading[:, :, k].abs() > math.pi / 2 + 1e-6).numpy())
+    image = _share_rgb(_image(share[:, :, k]), against)
+    rec.log("/analysis/maps/closing_share/image", rr.Image(image))
     own_vec = np.tile([math.cos(own) * length, math.sin(own) * length], (len(origins), 1))
     rec.log(
         "/analysis/field/drone",
@@ -182,7 +189,7 @@ def write_analysis_recording(
     origins = np.stack((gx.ravel(), gy.ravel()), -1).astype(np.float32)
     length = 0.45 * min(a.spec.dx, a.spec.dy) / 1000
     half = np.array([a.spec.dx, a.spec.dy], dtype=np.float32) / 2000
-    share = (a.closing / a.best_closing[..., None].clamp_min(1e-6)).clamp(-1, 1).numpy()
+    share = sustained_share(a).numpy()
     with open_recording(path, run_id, analysis_blueprint(list(certificate))) as rec:
         _log_static(rec, a, report_md)
         for name in certificate:

@@ -16,16 +16,14 @@ import functools
 import inspect
 import textwrap
 import typing
-from pathlib import Path
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-import rlctl.conf
+from rlctl.conf import CONF_DIR, defaults_groups, group_options
 from rlctl.schema.store import register_schemas
 
-CONF_DIR = Path(rlctl.conf.__file__).parent
 HIDDEN_GROUPS = {"library"}
 """Groups the command composes that are not a user's choice (the scenario library and
 the run-directory layout)."""
@@ -60,14 +58,10 @@ def _groups(config_name: str) -> list[str]:
     loader = GlobalHydra.instance().config_loader()
 
     def options(group: str) -> str:
-        return ", ".join(o for o in loader.get_group_options(group) if not o.endswith("_schema"))
+        return ", ".join(group_options(loader, group))
 
     lines = []
-    for entry in OmegaConf.load(CONF_DIR / f"{config_name}.yaml").get("defaults", []):
-        if not OmegaConf.is_dict(entry):
-            continue  # the schema and _self_
-        (key,) = entry.keys()
-        group, _, package = key.removeprefix("optional ").partition("@")
+    for group, package, _ in defaults_groups(config_name):
         if group not in HIDDEN_GROUPS:
             keys = f"  (keys {package}.*)" if package else ""
             lines.append(f"  {group}: {options(group)}{keys}")
@@ -90,9 +84,12 @@ def _keys(cls: type, cfg, prefix: str = "") -> list[tuple[str, str, str]]:
         key, hint, value = prefix + f.name, hints[f.name], cfg.get(f.name)
         if OmegaConf.is_dict(value) and dataclasses.is_dataclass(OmegaConf.get_type(value)):
             hint = OmegaConf.get_type(value)  # the group's own spec (algo=sac: SacSpec)
-        sub = typing.get_args(hint)[-1] if typing.get_origin(hint) is dict else None
+        sub = typing.get_args(hint)[-1] if typing.get_origin(hint) in (dict, list) else None
         if dataclasses.is_dataclass(hint):
             rows += _keys(hint, value, key + ".")
+        elif typing.get_origin(hint) is list and dataclasses.is_dataclass(sub) and value:
+            rows.append((key, _scalar(value), docs.get(f.name, "")))  # each entry's fields:
+            rows += [(k, "", d) for k, _, d in _keys(sub, value[0], f"{key}[i].")]
         elif sub is not None and dataclasses.is_dataclass(sub) and value:
             names = ", ".join(value.keys())
             rows.append((key, f"{{{names}}}", docs.get(f.name, "")))

@@ -21,6 +21,8 @@ from omegaconf import OmegaConf, open_dict
 
 from rlctl.analysis.job import load_certificate, resolve_subject
 from rlctl.certify.job import load_subject
+from rlctl.conf import CONF_DIR as CONF_PATH
+from rlctl.conf import defaults_groups, group_options
 from rlctl.evaluate.job import check_eval
 from rlctl.evaluate.runner import open_controllers
 from rlctl.policies.files import policy_path
@@ -32,7 +34,7 @@ from rlctl.schema.train import validate_train
 from rlctl.train import checkpoint as ckpt
 from rlctl.train.builders import connect_ray
 
-CONF_DIR = str(Path(__file__).resolve().parent.parent / "conf")
+CONF_DIR = str(CONF_PATH)
 CONFIG_NAMES = {"export-c": "export_c"}
 LOCK_NAME = ".rlctl-lock"
 
@@ -62,24 +64,15 @@ def check_optional_groups(command: str, overrides: list[str]) -> None:
     """Refuse an option of an ``optional`` group (``experiment``, ``hparams_search``) that
     does not exist: Hydra skips it silently, so ``experiment=typo`` would train the default
     variant (multiruns included)."""
-    config = CONF_DIR + f"/{CONFIG_NAMES.get(command, command)}.yaml"
-    defaults = OmegaConf.load(config).get("defaults", [])
-    optional = {
-        k.removeprefix("optional ").partition("@")[0]
-        for entry in defaults
-        if OmegaConf.is_dict(entry)
-        for k in entry
-        if k.startswith("optional ")
-    }
+    entries = defaults_groups(CONFIG_NAMES.get(command, command))
+    optional = {entry.group for entry in entries if entry.optional}
     items = [o for o in overrides if o[:1] != "-" and "=" in o]
     with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
         loader = GlobalHydra.instance().config_loader()  # glob() sweeps need it to expand
         for o in OverridesParser.create(config_loader=loader).parse_overrides(items):
             if o.key_or_group not in optional or o.is_delete():
                 continue
-            known = [
-                n for n in loader.get_group_options(o.key_or_group) if not n.endswith("_schema")
-            ]
+            known = group_options(loader, o.key_or_group)
             chosen = o.sweep_string_iterator() if o.is_sweep_override() else [o.value()]
             for name in chosen:
                 require(

@@ -43,8 +43,8 @@ def comparison_figure(path: Path, groups: dict[str, list[Run]], controller: str 
     ax.set_ylabel("periodic eval approach speed (m/s)")
     ax.set_title("learning curves (IQM, 95 % bootstrap CI)")
     ax.grid(alpha=0.3)
-    if ax.lines:
-        ax.legend(fontsize=7)
+    if ax.lines:  # below the axes: a legend inside covers the curves it names
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=1)
     for ax, scenario in zip(axes[0][1:], scenarios, strict=True):
         data, labels = [], []
         for label, runs in groups.items():

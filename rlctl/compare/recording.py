@@ -50,7 +50,12 @@ def compare_blueprint(curves: dict[str, list[str]]) -> rrb.Blueprint:
     """The learning curves (``curves[key]``: the entities logged, listed one by one, as
     rerun 0.41 matches no mid-path wildcard), trajectories beside them, on ``frames``."""
     views = [
-        rrb.TimeSeriesView(name=title, contents=[f"+ {e}" for e in curves[key]])
+        rrb.TimeSeriesView(
+            name=title,
+            contents=[f"+ {e}" for e in curves[key]],
+            # learning curves rise from the left: the top-left corner is where they are not
+            plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.LeftTop),
+        )
         for key, title in CURVES.items()
     ]
     return rrb.Blueprint(

@@ -7,13 +7,13 @@ from collections.abc import Callable
 from dataclasses import replace
 
 import torch
-from tqdm import tqdm
 
 from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
 from rlctl.evaluate.batch import EpisodeBatch
 from rlctl.evaluate.metrics import METRIC_COLUMNS, Attribution, EpisodeTracker
 from rlctl.evaluate.reference import best_of
+from rlctl.output.progress import progress
 from rlctl.policies.registry import (
     REFERENCE,
     ControllerContext,
@@ -129,7 +129,7 @@ def evaluate(
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
     pairs = [(s, c) for s in cfg.scenarios for c in cfg.controllers]
-    bar = tqdm(pairs, desc="eval", unit="run", disable=not cfg.progress)
+    bar = progress(pairs, desc="eval", unit="run", disable=not cfg.progress)
     first = cfg.record.select == "first"
     for scenario_name, controller in bar:
         bar.set_postfix_str(f"{scenario_name} / {controller}")

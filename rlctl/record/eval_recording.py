@@ -45,6 +45,15 @@ def episode_path(scenario: str, controller: str, episode: int) -> str:
     return rr.new_entity_path(["runs", scenario, controller, f"ep{episode}"])
 
 
+def legend_of(series: str) -> rrb.PlotLegend:
+    """One legend, on the distance plot, in its top-right corner, which a falling distance
+    leaves empty; the other plots share its colours (one per episode series, up to
+    scenarios x controllers x episodes of them) and show none, so none is covered."""
+    if series == "distance":
+        return rrb.PlotLegend(corner=rrb.components.Corner2D.RightTop)
+    return rrb.PlotLegend(visible=False)
+
+
 def blueprint(episodes: list[str]) -> rrb.Blueprint:
     """Map on the left; one plot per series, the event log and run properties on the right.
 
@@ -57,7 +66,12 @@ def blueprint(episodes: list[str]) -> rrb.Blueprint:
 
     link = rrb.TimeAxis(link=rrb.components.LinkAxis.LinkToGlobal)
     plots = [
-        rrb.TimeSeriesView(name=title, contents=contents(f"series/{name}"), axis_x=link)
+        rrb.TimeSeriesView(
+            name=title,
+            contents=contents(f"series/{name}"),
+            axis_x=link,
+            plot_legend=legend_of(name),
+        )
         for name, title in SERIES_VIEWS.items()
     ]
     return rrb.Blueprint(

@@ -25,9 +25,14 @@ class ZoneSpec:
     """
 
     name: str = "zone"
+    """The zone's name, as events and the allocation map show it."""
     controller: str = "proportional"
+    """Who flies in the zone: rl (DISCRETE RL, the grid), proportional or pursuit."""
     bearing: list[float] = field(default_factory=lambda: [-180.0, 180.0])
+    """[low, high) of the drone's bearing from its set position (deg, 0 = ahead, 90 = on
+    its left, +-180 = behind)."""
     distance: list[float | None] = field(default_factory=lambda: [0.0, None])
+    """[low, high) of the drone's distance to its set position (m; high null = infinity)."""
 
 
 def default_zones() -> list[ZoneSpec]:

@@ -16,11 +16,11 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
-from tqdm import tqdm
 
 from rlctl.evaluate.job import run_eval
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
+from rlctl.output.progress import progress
 from rlctl.policies.files import tree_to
 from rlctl.policies.learned import rl_controller
 from rlctl.policies.networks import make_actor
@@ -125,23 +125,34 @@ class Trainer:
                 cfg, self.env, self.actor, remaining, random_frames, worker_seed
             )
             self._start_collecting(collector)
-            bar = tqdm(
-                total=cfg.collector.total_frames,
-                initial=s.frames,
-                unit="frame",
-                disable=not cfg.progress,
-                desc="train",
-            )
+            bar = self._progress_bar()
             self._start = time.perf_counter() - s.wall
             self._next_eval = self._next_multiple(cfg.eval.interval_frames)
             self._next_ckpt = self._next_multiple(cfg.checkpoint_interval)
             self._last_eval = ""
             for data in collector:
                 self._iteration(data, collector, bar)
+                if bar.total <= s.frames < cfg.collector.total_frames:  # random phase over
+                    bar.close()
+                    bar = self._progress_bar()
             collector.shutdown()
             bar.close()
         self._save_policy(self.run_dir / "policy.pt", {"frames": s.frames})
         learning_curve(self.run_dir / "learning_curve.png", self.run_dir / "train.csv")
+
+    def _progress_bar(self):
+        """The random-action frames, then the learning frames, each its own bar: the
+        first phase runs many times faster, so one bar's ETA would be wrong in it."""
+        cfg, s = self.cfg, self.state
+        random_end = min(self.algo.init_random_frames, cfg.collector.total_frames)
+        in_random = s.frames < random_end
+        return progress(
+            total=random_end if in_random else cfg.collector.total_frames,
+            initial=s.frames,
+            unit="frame",
+            disable=not cfg.progress,
+            desc="random actions" if in_random else "train",
+        )
 
     def _next_multiple(self, interval: int) -> int:
         return (self.state.frames // interval + 1) * interval
