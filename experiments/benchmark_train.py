@@ -1,6 +1,6 @@
 """Training speed: our TorchRL loop against Stable-Baselines3 SAC, same task.
 
-    .venv/bin/pip install -c constraints.txt -e ".[bench]"     # SB3, benchmark only
+    .venv/bin/pip install -c constraints.txt -e ".[sb3]"     # SB3, benchmark only
     .venv/bin/python experiments/benchmark_train.py [--sb3-budget SECONDS]
 
 1. SAC updates/s of our loss (batch and networks of ``sac_heading_safeguards``), eager and

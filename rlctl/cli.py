@@ -221,6 +221,7 @@ def main(argv: list[str] | None = None) -> None:
     Exits with status 2 and the usage on an unknown command, with a hint on a renamed key.
     """
     args = sys.argv[1:] if argv is None else list(argv)
+    _quiet_torchrl_info()
     if args in (["--help"], ["-h"]):
         _print_to_pipe(USAGE)
         return
@@ -231,7 +232,6 @@ def main(argv: list[str] | None = None) -> None:
         print(USAGE, file=sys.stderr)
         raise SystemExit(2)
     command, rest = args[0], args[1:]
-    _quiet_torchrl_info()
     user_errors(command)(check_renamed)(rest)
     user_errors(command)(check_optional_groups)(command, rest)
     if {"--help", "-h"} & set(rest):  # with overrides: the defaults they give (experiment=)

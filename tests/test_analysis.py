@@ -218,8 +218,8 @@ def test_consistency_report_gives_a_verdict_and_the_worst_cells_first():
 
 def test_the_sustainable_closing_speed_is_the_relaxed_problems_and_an_optimal_command_reads_1():
     """Straight swarm: v_max - V_s for a drone behind its set point, V_s for one ahead (it
-    can only let the swarm come, at +-90 deg), sqrt(v_max^2 - V_s^2) abeam; and the
-    relaxed optimum's velocity (INTERCEPT's) reads 1 wherever it is flyable as is."""
+    can only let the swarm come, at +-90 deg), sqrt(v_max^2 - V_s^2) abeam, a brute-force
+    earliest join off axis; and the relaxed optimum's velocity reads 1 where flyable."""
     analysis = analyze_controller(Proportional_policy(), SPEC, LIMITS)
     x, y, _ = SPEC.axes()
     sustained = analysis.sustained_closing
@@ -229,6 +229,14 @@ def test_the_sustainable_closing_speed_is_the_relaxed_problems_and_an_optimal_co
     assert sustained[-1, iy0] == pytest.approx(v_s, rel=1e-4)  # drone ahead
     assert sustained[ix0, 0] == pytest.approx(math.sqrt(v_max**2 - v_s**2), rel=1e-4)
     assert (sustained <= analysis.best_closing + 1e-3).all()  # never above an instant's bound
+    for i, j in ((ix0 + 3, iy0 + 5), (ix0 - 7, iy0 + 2), (ix0 + 8, iy0 - 8)):  # off axis
+        gap = -torch.stack((x[i], y[j])).double()  # drone -> set point
+        # brute force: the first t at which the velocity that joins at t, V_s e_x + gap / t,
+        # lies in the compliant half-disc; the sustained speed is |gap| / t
+        t = torch.linspace(1.0, 3000.0, 600_000, dtype=torch.float64)
+        u = torch.stack((v_s + gap[0] / t, gap[1] / t), -1)
+        t_join = t[((u.norm(dim=-1) <= v_max) & (u[:, 0] >= 0)).nonzero()[0, 0]]
+        assert sustained[i, j] == pytest.approx(float(gap.norm() / t_join), rel=1e-3)
     share = sustained_share(analysis)
     assert torch.isnan(share[ix0, iy0]).all() and not torch.isnan(share[ix0, 0]).any()
     plane = torch.stack(torch.meshgrid(x, y, indexing="ij"), -1)

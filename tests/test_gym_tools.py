@@ -43,12 +43,38 @@ def test_sb3_vec_env_steps_the_batched_core_with_sb3s_episode_ends():
         for i in np.flatnonzero(dones):
             ended += 1
             np.testing.assert_array_equal(infos[i]["terminal_observation"], g_info["final_obs"][i])
-            assert infos[i]["TimeLimit.truncated"] == bool(trunc[i] and not term[i])
+            assert trunc[i] and not term[i]  # catch_up cannot be joined in 12 steps
+            assert infos[i]["TimeLimit.truncated"] is True  # cut: SB3 bootstraps
             assert infos[i]["distance"] == g_info["final_info"]["distance"][i]
         for i in np.flatnonzero(~dones):
             assert "terminal_observation" not in infos[i]
             assert infos[i]["distance"] == g_info["distance"][i]
     assert ended >= 6 * 2  # every env finished at least two 12-step episodes
+
+
+def test_a_joined_episode_is_not_marked_as_cut_and_the_reset_info_is_the_new_start(
+    monkeypatch,
+):
+    """SB3 must not bootstrap past a join: relabel env 0's end as one (terminated)."""
+    sb3 = SB3VecEnv(num_envs=2, scenario="catch_up", max_episode_steps=SHORT)
+    real_step, seen = sb3.vector_env.step, {}
+
+    def env_0_joins(actions):
+        obs, rewards, terminated, truncated, info = real_step(actions)
+        terminated, truncated = terminated.copy(), truncated.copy()
+        terminated[0], truncated[0] = truncated[0], False
+        seen["info"] = info
+        return obs, rewards, terminated, truncated, info
+
+    monkeypatch.setattr(sb3.vector_env, "step", env_0_joins)
+    sb3.reset()
+    for _ in range(SHORT):
+        _, _, dones, infos = sb3.step(np.zeros((2, 2), np.float32))
+    assert dones.all()
+    assert infos[0]["TimeLimit.truncated"] is False and infos[1]["TimeLimit.truncated"] is True
+    for i in range(2):  # the next episode's start, not the finished one's end
+        assert sb3.reset_infos[i]["distance"] == seen["info"]["distance"][i]
+        assert sb3.reset_infos[i]["distance"] != infos[i]["distance"]
 
 
 def test_sb3_ppo_trains_on_the_batched_core():

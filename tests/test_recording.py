@@ -364,7 +364,8 @@ def test_record_video_writes_each_recorded_episode_as_a_gif(tmp_path):
     ]
     assert not list(tmp_path.rglob("*.tmp"))  # written atomically
     frames = iio.imread(gifs[0])
-    assert frames.shape[0] == MAX_FRAMES and frames.shape[1:3] == (256, 256)  # catch_up is long
+    # catch_up is long: MAX_FRAMES drawn; Pillow may merge identical consecutive frames
+    assert MAX_FRAMES - 10 <= frames.shape[0] <= MAX_FRAMES and frames.shape[1:3] == (256, 256)
     set_point = (frames[..., :3] == (30, 160, 60)).all(-1)
     drone = (frames[..., :3] == (20, 60, 200)).all(-1)
     assert set_point[:, 128, 128].all()  # the set point stays at the centre

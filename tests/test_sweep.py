@@ -62,7 +62,7 @@ def test_each_sweep_job_prints_whole_progress_lines_naming_it(sweep_run):
     and overrides, and every job reports both phases to their end."""
     stderr = sweep_run[1]
     assert "\r" not in stderr
-    lines = [line for line in stderr.splitlines() if "frame" in line]
+    lines = [line for line in stderr.splitlines() if " frame [" in line]  # progress lines
     assert lines and all(re.match(r"job [0-3] \(experiment=sac_\w+,seed=[01]", x) for x in lines)
     for job in range(4):
         mine = [x for x in lines if x.startswith(f"job {job} ")]

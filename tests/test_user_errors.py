@@ -125,6 +125,10 @@ CASES = [
     (["eval", "optimal.candidates=1"], "optimal.candidates=1 is invalid: allowed >= 2"),
     (["eval", "optimal.max_heading=95"], "optimal.max_heading=95.0 is invalid"),
     (["eval", "record.episodes=-1"], "record.episodes=-1 is invalid"),
+    (
+        ["eval", "record.video=true", "record.episodes=0"],
+        "record.episodes=0 is invalid: allowed >= 1 with record.video=true",
+    ),
     (["eval", "zigzag_threshold=-1"], "zigzag_threshold=-1.0 is invalid"),
     (["eval", "episodes=0"], "episodes=0 is invalid: allowed >= 1"),
     (["eval", "supervisor.zones.0.controller=magic"], "controller='magic' is invalid"),

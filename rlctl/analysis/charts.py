@@ -44,6 +44,7 @@ def share_colours():
     be kept, for a while (a weave's leg, abeam at v_max)."""
     cmap = plt.get_cmap("RdYlGn").copy()
     cmap.set_over(ABOVE_SUSTAINABLE)
+    cmap.set_bad("0.5")  # the set position's own cell: no direction to close along
     return cmap
 
 

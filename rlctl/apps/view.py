@@ -39,16 +39,19 @@ NO_DRIVER = (
 )
 LOAD_TIMEOUT = 120.0
 """Seconds a screenshot waits for the recordings to finish loading."""
+SETTLE_PAUSE = 1.0
+"""Seconds between two frames compared to see that the view stopped changing."""
+SETTLE_TIMEOUT = 90.0
+"""Seconds a screenshot waits at most for the view to stop changing."""
 
 
 def screenshot(
     files: list[Path], out: Path, port: int = 9877, at: tuple[str, int] | None = None
 ) -> Path:
     """Open the recordings in a headless viewer, wait until it reports nothing loading (a
-    screenshot taken before shows a download banner and empty plots; rerun fetches later
-    chunks on demand, so a very large recording may still show a partial download), move
-    the time cursor to ``at`` = (timeline, value) if given, draw one frame so that the
-    plots fit their data, and save a screenshot."""
+    screenshot taken before shows a download banner and empty plots), move the time cursor
+    to ``at`` = (timeline, value) (default: the end of the current one, paused), paint
+    until the view stops changing (``_settle``: chunks arrive on demand) and save it."""
     # rerun.experimental is the headless-viewer API: loaded only when a screenshot is asked
     from rerun.experimental import ViewerClient
 
@@ -69,17 +72,51 @@ def screenshot(
             if time.monotonic() > deadline:
                 raise SystemExit(f"rlctl view: error: still loading after {LOAD_TIMEOUT:.0f} s")
             time.sleep(0.25)
+        at = at or _end_of_current_timeline(viewer)
         if at is not None:
             try:
                 viewer.set_time(at[0], sequence=at[1], play_state="paused")
             except ConnectionError as err:  # the viewer's answer: no such timeline, ...
                 why = str(err).splitlines()[0]
                 raise SystemExit(f"rlctl view: error: --at {at[0]}={at[1]}: {why}") from None
-        viewer.take_screenshot()  # a first frame with all the data: plots fit their ranges
+        _settle(viewer)
         viewer.save_screenshot(str(out))
     finally:
         viewer.quit()
     return out
+
+
+def _end_of_current_timeline(viewer) -> tuple[str, int] | None:
+    """(timeline, its last time) of the active recording: without ``--at`` the screenshot
+    shows the end, paused (the viewer would play from the start, and the plots follow a
+    moving cursor)."""
+    state = viewer.get_state()
+    for recording in state.recordings:
+        if recording.store_id == state.active_recording and recording.current_timeline:
+            for timeline in recording.timelines:
+                if timeline.name == recording.current_timeline and timeline.end is not None:
+                    return timeline.name, timeline.end
+    return None
+
+
+def _settle(viewer) -> None:
+    """Paint frames until two in a row, ``SETTLE_PAUSE`` apart, are the same. An ``.rrd``'s
+    chunks are fetched on demand as the views ask for them, so the first frames after the
+    load show a partial download (an empty learning curve in compare.rrd) and the
+    viewer's start-up notice."""
+    deadline = time.monotonic() + SETTLE_TIMEOUT
+    previous = viewer.take_screenshot()
+    while time.monotonic() < deadline:
+        time.sleep(SETTLE_PAUSE)
+        frame = viewer.take_screenshot()
+        if frame == previous:
+            return
+        previous = frame
+    print(
+        f"rlctl view: warning: the view still changed after {SETTLE_TIMEOUT:.0f} s; "
+        "the screenshot may show a partial download",
+        file=sys.stderr,
+    )
 
 
 def _time_point(text: str) -> tuple[str, int]:

@@ -43,6 +43,10 @@ def _trajectories(run: Run, scenarios: list[str]):
     return {scenario: batch for (scenario, _), batch in recorded.items()}, train_cfg
 
 
+WHOLE_RUN = rr.encodings.TimeRange(
+    start=rr.encodings.TimeRangeBoundary.infinite(), end=rr.encodings.TimeRangeBoundary.infinite()
+)
+"""A learning curve's x axis: every frame, wherever the time cursor is."""
 CURVES = {"eval_approach_speed": "eval approach speed (m/s)", "episode_reward": "episode reward"}
 
 
@@ -55,6 +59,7 @@ def compare_blueprint(curves: dict[str, list[str]]) -> rrb.Blueprint:
             contents=[f"+ {e}" for e in curves[key]],
             # learning curves rise from the left: the top-left corner is where they are not
             plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.LeftTop),
+            axis_x=rrb.TimeAxis(view_range=WHOLE_RUN),
         )
         for key, title in CURVES.items()
     ]
@@ -64,7 +69,7 @@ def compare_blueprint(curves: dict[str, list[str]]) -> rrb.Blueprint:
             # from the root: a view does not apply the north-up mirror at its own origin
             rrb.Spatial2DView(name="example trajectories (north up)", contents=["+ /runs/**"]),
         ),
-        rrb.TimePanel(timeline="frames"),
+        rrb.TimePanel(timeline="frames", play_state="paused"),  # plots then fit all frames
         collapse_panels=False,
     )
 

@@ -67,13 +67,14 @@ def make_core(
     max_steps: int | None = None,
 ):
     """The batched TorchRL env behind both Gymnasium faces, its config checked first;
-    ``max_steps`` replaces the scenario's time limit (control steps)."""
+    ``max_steps`` shortens the scenario's time limit (control steps), as a ``TimeLimit``
+    wrapper on the single env would: episodes end at the smaller of the two."""
     env_spec: EnvSpec = _structured(EnvSpec, "env", env)
     validate_env(env_spec)
     sc = load_scenario(scenario)
     if max_steps is not None:
         require(max_steps >= 1, "max_episode_steps", max_steps, ">= 1 or None")
-        sc.max_steps = max_steps
+        sc.max_steps = min(max_steps, sc.max_steps or env_spec.max_steps)
     validate_scenario(f"scenario.{scenario}", sc, env_spec)
     return make_env(
         env_spec,

@@ -25,8 +25,9 @@ from rlctl.envs.gym_env import make_core
 
 class DroneFormationVectorEnv(VectorEnv):
     """N drones joining their formations; the keyword arguments are the single env's, and
-    ``max_episode_steps`` (Gymnasium's name) replaces the scenario's time limit, as
-    ``gymnasium.make(..., max_episode_steps=k)`` does for the single env."""
+    ``max_episode_steps`` (Gymnasium's name) ends episodes at k steps if the scenario's
+    own limit is not sooner, as ``gymnasium.make(..., max_episode_steps=k)``'s
+    ``TimeLimit`` does for the single env."""
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 

@@ -30,11 +30,23 @@ def _disc(frame: np.ndarray, centre: np.ndarray, radius: float, colour) -> None:
     frame[(rows - centre[0]) ** 2 + (cols - centre[1]) ** 2 <= radius**2] = colour
 
 
-def _line(frame: np.ndarray, a: np.ndarray, b: np.ndarray, colour) -> None:
-    n = int(np.abs(b - a).max()) + 2
-    points = np.round(a + (b - a) * np.linspace(0.0, 1.0, n)[:, None]).astype(int)
+def _polyline(frame: np.ndarray, path: np.ndarray, colour) -> None:
+    """Segments ``path[i] -> path[i + 1]`` ([K, 2] pixels), each sampled at
+    max(|delta|) + 2 evenly spaced points, all segments in one numpy pass."""
+    a, b = path[:-1], path[1:]
+    if len(a) == 0:
+        return
+    n = np.abs(b - a).max(axis=1).astype(int) + 2
+    segment = np.repeat(np.arange(len(a)), n)
+    index = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)  # 0 .. n_i - 1 per segment
+    t = index / np.repeat(n - 1, n)
+    points = np.round(a[segment] + (b - a)[segment] * t[:, None]).astype(int)
     inside = ((points >= 0) & (points < SIZE)).all(axis=1)
     frame[points[inside, 0], points[inside, 1]] = colour
+
+
+def _line(frame: np.ndarray, a: np.ndarray, b: np.ndarray, colour) -> None:
+    _polyline(frame, np.stack((a, b)), colour)
 
 
 def fit_scale(trail: np.ndarray) -> float:
@@ -58,8 +70,7 @@ def draw_frame(
     _line(frame, np.array([0, centre[1]]), np.array([SIZE - 1, centre[1]]), (225, 225, 225))
     _line(frame, np.array([centre[0], 0]), np.array([centre[0], SIZE - 1]), (225, 225, 225))
     path = _pixels(trail, half_width)
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        _line(frame, a, b, (150, 150, 150))
+    _polyline(frame, path, (150, 150, 150))
     drone = path[-1]
     _line(frame, drone + np.array([-SIZE, 0]), drone + np.array([SIZE, 0]), (230, 120, 120))
     nose = drone + 14 * np.array([-math.sin(rel_heading), math.cos(rel_heading)])

@@ -6,7 +6,8 @@ SB3 has no adapter for Gymnasium's ``VectorEnv``; this one maps the two conventi
 agree on the essential: a finished env is reset in the same step. SB3's ``done`` is
 ``terminated or truncated``, the last observation goes to ``info["terminal_observation"]`` and
 ``info["TimeLimit.truncated"]`` says the episode was cut rather than ended (SB3 bootstraps
-those). Needs the ``sb3`` extra (``pip install rlctl[sb3]``).
+those; the env's ``truncated`` includes flying past ``max_distance``, not only the time
+limit). Needs the ``sb3`` extra (``pip install rlctl[sb3]``).
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ class SB3VecEnv(VecEnv):
         self._actions: np.ndarray | None = None
 
     def reset(self) -> np.ndarray:
-        """SB3 reset: observations only; a seed set by ``seed(s)`` numbers the episodes."""
+        """SB3 reset: observations only; a seed set by ``seed(s)`` numbers the episodes
+        (``set_options`` is unused: the env takes no reset options)."""
         seed = self._seeds[0]  # one seed numbers every env's episodes (as make_vec)
         obs, info = self.vector_env.reset(seed=seed)
         self.reset_infos = self._split(info, np.ones(self.num_envs, dtype=bool))
@@ -48,7 +50,8 @@ class SB3VecEnv(VecEnv):
         infos = self._split(info, np.ones(self.num_envs, dtype=bool))
         if dones.any():
             finals = self._split(info["final_info"], dones)
-            for i in np.flatnonzero(dones):
+            for i in np.flatnonzero(dones):  # env i reset in the same step: its new start
+                self.reset_infos[i] = infos[i]
                 infos[i] = finals[i]
                 infos[i]["terminal_observation"] = info["final_obs"][i]
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
@@ -64,7 +67,8 @@ class SB3VecEnv(VecEnv):
         self.vector_env.close()
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        """The vector env's attribute, once per env asked for (they share one core)."""
+        """This adapter's attribute (``render_mode``, ``metadata``, ...), once per env asked
+        for: the envs share one core, so they share every attribute."""
         return [getattr(self, attr_name)] * len(self._get_indices(indices))
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:

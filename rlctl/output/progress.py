@@ -14,6 +14,7 @@ import sys
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import OverrideParseException
 from hydra.types import RunMode
 from tqdm import tqdm
 
@@ -33,7 +34,10 @@ def mark_swept_keys(overrides: list[str]) -> None:
     """Before a ``-m`` launch: note the keys the command line sweeps (``seed=0,1``,
     ``range(...)``, ``glob(...)``), so each job's lines name only what tells it apart.
     An environment variable: the launchers' worker processes inherit it."""
-    parsed = OverridesParser.create().parse_overrides(overrides)
+    try:
+        parsed = OverridesParser.create().parse_overrides([o for o in overrides if "=" in o])
+    except OverrideParseException:  # Hydra reports it to the user; the lines show all keys
+        parsed = []
     swept = [o.key_or_group for o in parsed if o.is_sweep_override()]
     os.environ[SWEPT_KEYS_ENV] = ",".join(swept)
 
@@ -87,6 +91,7 @@ def progress(iterable=None, *, desc: str, **kwargs) -> tqdm:
         desc=f"{tag} {desc}",
         file=_WholeLines(sys.stderr),
         mininterval=SWEEP_LINE_SECONDS,
+        miniters=1,  # else tqdm's monitor thread redraws every maxinterval (10 s)
         bar_format=SWEEP_LINE_FORMAT,
         **kwargs,
     )

@@ -8,6 +8,7 @@ it through Pillow) and plays in a browser or a markdown preview.
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import imageio.v3 as iio
@@ -19,13 +20,15 @@ from rlctl.record.episode import Episode, swarm_frame_path
 
 MAX_FRAMES = 150
 """Frames per video at most: a long episode is drawn at evenly spaced steps."""
-FRAME_MS = 66
-"""Display time of one frame (ms): 150 frames play in 10 s."""
+FRAME_MS = 70
+"""Display time of one frame (ms; GIF stores hundredths): 150 frames play in 10.5 s.
+Pillow merges identical consecutive frames (their times add up), so a GIF can hold fewer."""
 
 
 def episode_frames(ep: Episode) -> np.ndarray:
     """[F, 256, 256, 3] uint8: the episode at up to ``MAX_FRAMES`` evenly spaced steps, the
-    first and the last included, at one scale; each frame's trail is the steps up to it."""
+    first and the last included, at one scale; each frame's trail is the steps up to it
+    (the latest ``rlctl.envs.render.TRAIL`` of them)."""
     path = swarm_frame_path(ep)
     rel_heading = ep.get("rel_heading")
     rows = np.unique(np.linspace(0, ep.length, min(ep.length + 1, MAX_FRAMES)).round())
@@ -36,7 +39,9 @@ def episode_frames(ep: Episode) -> np.ndarray:
 
 def write_episode_videos(directory: Path, recorded: dict, dt: float) -> list[Path]:
     """``directory/<scenario>/<controller>/ep<k>.gif`` for each recorded episode of
-    ``{(scenario, controller): EpisodeBatch}``, each written atomically; the paths."""
+    ``{(scenario, controller): EpisodeBatch}``, each written atomically; the paths. An
+    earlier run's videos in ``directory`` are removed first: they would mix with these."""
+    shutil.rmtree(directory, ignore_errors=True)
     written = []
     for (scenario, controller), batch in recorded.items():
         traced = zip(batch.traced_episodes(), batch.lengths.tolist(), strict=True)

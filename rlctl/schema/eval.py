@@ -110,4 +110,6 @@ def validate_eval(cfg: EvalConfig) -> None:
         cfg.record.select,
         "one of " + ", ".join(RECORD_SELECTIONS),
     )
+    if cfg.record.video:
+        require(cfg.record.episodes >= 1, "record.episodes", 0, ">= 1 with record.video=true")
     require(cfg.zigzag_threshold >= 0, "zigzag_threshold", cfg.zigzag_threshold, ">= 0 degrees")

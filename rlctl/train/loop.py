@@ -144,7 +144,9 @@ class Trainer:
         """The random-action frames, then the learning frames, each its own bar: the
         first phase runs many times faster, so one bar's ETA would be wrong in it."""
         cfg, s = self.cfg, self.state
-        random_end = min(self.algo.init_random_frames, cfg.collector.total_frames)
+        batch = cfg.collector.frames_per_batch  # the collector acts at random by whole batches
+        random_end = -(-self.algo.init_random_frames // batch) * batch
+        random_end = min(random_end, cfg.collector.total_frames)
         in_random = s.frames < random_end
         return progress(
             total=random_end if in_random else cfg.collector.total_frames,
