@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from matplotlib.colors import ListedColormap
 
-from rlctl.analysis.consistency import CHECKS, GridAnalysis, sustained_share
+from rlctl.analysis.consistency import CHECKS, GridAnalysis, against_swarm, sustained_share
 from rlctl.output.figures import plt, save_figure
 from rlctl.sim.scenario import ScenarioSpec
 
@@ -132,7 +132,7 @@ def _draw_share(fig, ax, a: GridAnalysis, k: int, extent: list[float]) -> None:
     im = ax.imshow(share, origin="lower", extent=extent, cmap=share_colours(), vmin=-1, vmax=1)
     label = "closing / best sustainable (blue > 1, magenta: against)"
     fig.colorbar(im, ax=ax, extend="max", label=label)
-    against = (a.heading[:, :, k].abs() > math.pi / 2 + 1e-6).numpy().T
+    against = against_swarm(a)[:, :, k].numpy().T
     if against.any():
         mask = np.where(against, 1.0, np.nan)
         solid = ListedColormap([AGAINST_SWARM])

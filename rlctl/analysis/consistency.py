@@ -87,6 +87,12 @@ def analyze_controller(controller, spec: GridSpec, limits: FlightLimits) -> Grid
     return GridAnalysis(spec, limits, heading, speed, closing, best, sustained, overrides=overrides)
 
 
+def against_swarm(analysis: GridAnalysis) -> torch.Tensor:
+    """``[Nx, Ny, Nt]``: the command points against the swarm (|heading| > 90 deg), the
+    direction check's rule, which the charts and the recording draw in magenta too."""
+    return analysis.heading.abs() > math.pi / 2 + 1e-6
+
+
 def sustained_share(analysis: GridAnalysis) -> torch.Tensor:
     """Closing speed / ``sustained_closing``, ``[Nx, Ny, Nt]``: 1 is the best pace that
     lasts; above 1 is faster only for a while (a weave's leg, abeam at v_max); NaN at
@@ -134,7 +140,7 @@ def run_checks(analysis: GridAnalysis, checks: ChecksSpec) -> dict[str, dict]:
     reachable = a.best_closing[..., None].expand_as(a.closing) > checks.min_closing
     stalled = far & reachable & (a.closing < checks.min_closing)
 
-    wrong_way = a.heading.abs() > math.pi / 2 + 1e-6
+    wrong_way = against_swarm(a)
 
     a.flags = {
         "symmetry": sym,

@@ -33,7 +33,7 @@ import rerun.blueprint as rrb
 from matplotlib.colors import to_rgb
 
 from rlctl.analysis.charts import AGAINST_SWARM, share_colours
-from rlctl.analysis.consistency import CHECKS, GridAnalysis, sustained_share
+from rlctl.analysis.consistency import CHECKS, GridAnalysis, against_swarm, sustained_share
 from rlctl.output.figures import plt
 from rlctl.output.recording import NORTH_UP, open_recording
 from rlctl.schema.certify import verdict_rgb
@@ -137,7 +137,7 @@ def _log_slice(rec, a: GridAnalysis, k: int, own: float, share: np.ndarray, geom
     range_ = (a.limits.v_min, a.limits.v_max)
     depth = rr.DepthImage(speed, meter=1.0, colormap="Viridis", depth_range=range_)
     rec.log("/analysis/maps/speed/image", depth)
-    against = _image((a.heading[:, :, k].abs() > math.pi / 2 + 1e-6).numpy())
+    against = _image(against_swarm(a)[:, :, k].numpy())
     image = _share_rgb(_image(share[:, :, k]), against)
     rec.log("/analysis/maps/closing_share/image", rr.Image(image))
     own_vec = np.tile([math.cos(own) * length, math.sin(own) * length], (len(origins), 1))

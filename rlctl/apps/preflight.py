@@ -21,8 +21,7 @@ from omegaconf import OmegaConf, open_dict
 
 from rlctl.analysis.job import load_certificate, resolve_subject
 from rlctl.certify.job import load_subject
-from rlctl.conf import CONF_DIR as CONF_PATH
-from rlctl.conf import defaults_groups, group_options
+from rlctl.conf import CONF_DIR, defaults_groups, group_options
 from rlctl.evaluate.job import check_eval
 from rlctl.evaluate.runner import open_controllers
 from rlctl.policies.files import policy_path
@@ -34,7 +33,6 @@ from rlctl.schema.train import validate_train
 from rlctl.train import checkpoint as ckpt
 from rlctl.train.builders import connect_ray
 
-CONF_DIR = str(CONF_PATH)
 CONFIG_NAMES = {"export-c": "export_c"}
 LOCK_NAME = ".rlctl-lock"
 
@@ -67,7 +65,7 @@ def check_optional_groups(command: str, overrides: list[str]) -> None:
     entries = defaults_groups(CONFIG_NAMES.get(command, command))
     optional = {entry.group for entry in entries if entry.optional}
     items = [o for o in overrides if o[:1] != "-" and "=" in o]
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
         loader = GlobalHydra.instance().config_loader()  # glob() sweeps need it to expand
         for o in OverridesParser.create(config_loader=loader).parse_overrides(items):
             if o.key_or_group not in optional or o.is_delete():
@@ -94,7 +92,7 @@ def _value(overrides: list[str], key: str):
 
 def _compose(command: str, overrides: list[str]):
     """(typed config, its hydra node) of a single run, as Hydra will compose it."""
-    with initialize_config_dir(config_dir=CONF_DIR, version_base=None):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
         cfg = compose(
             CONFIG_NAMES.get(command, command), overrides=overrides, return_hydra_config=True
         )
