@@ -4,8 +4,9 @@ import pytest
 import torch
 
 from rlctl.envs.build import make_env
+from rlctl.evaluate.flight import run_episodes
 from rlctl.evaluate.report import summarize
-from rlctl.evaluate.runner import evaluate, run_episodes
+from rlctl.evaluate.runner import evaluate
 from rlctl.policies.registry import ControllerContext, make_controller
 from rlctl.schema.control import SafeguardSpec
 

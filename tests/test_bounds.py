@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from rlctl.envs.build import make_env
-from rlctl.evaluate.runner import run_episodes
+from rlctl.evaluate.flight import run_episodes
 from rlctl.policies.registry import ControllerContext, make_controller
 
 from .conftest import eval_config

@@ -15,7 +15,8 @@ import torch
 from rlctl.analysis.discrete import discretize
 from rlctl.envs.build import make_env
 from rlctl.envs.formation import DroneFormationEnv
-from rlctl.evaluate.runner import evaluate, open_controllers, run_episodes
+from rlctl.evaluate.flight import run_episodes
+from rlctl.evaluate.runner import evaluate, open_controllers
 from rlctl.policies.files import write_payload
 from rlctl.policies.networks import make_actor
 from rlctl.schema.checks import ConfigError

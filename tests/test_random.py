@@ -48,3 +48,21 @@ def test_episodes_do_not_depend_on_the_batch_size():
 def _comparable(rows):
     """NaN as None, so that equal rows compare equal."""
     return [{k: None if v != v else v for k, v in r.items()} for r in rows]
+
+
+def test_a_controller_flown_beside_others_flies_as_alone():
+    """``rlctl eval`` flies a scenario's controllers side by side in one env batch: the
+    network (its matrix products round by batch layout), a safeguarded law and a law that
+    ends sooner must each give the numbers and the recorded traces they give alone."""
+    base = ["episodes=6", "scenarios=[catch_up]", "record.episodes=2"]
+    together = ["pursuit", "rl", "proportional+safeguards"]
+    rows, recorded = evaluate(eval_config(*base, f"controllers=[{','.join(together)}]"))
+    for controller in together:
+        alone_rows, alone = evaluate(eval_config(*base, f"controllers=[{controller}]"))
+        mine = [r for r in rows if r["controller"] == controller]
+        assert _comparable(mine) == _comparable(alone_rows), controller
+        side, solo = recorded[("catch_up", controller)], alone[("catch_up", controller)]
+        assert torch.equal(side.lengths, solo.lengths)
+        assert set(side.traces) == set(solo.traces)
+        for key, trace in solo.traces.items():
+            assert torch.equal(side.traces[key], trace), (controller, key)

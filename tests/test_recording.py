@@ -12,9 +12,10 @@ import rerun.blueprint as rrb
 import torch
 from rerun.chunk import RrdReader
 
+from rlctl.evaluate.batch import EpisodeBatch
 from rlctl.evaluate.job import run_eval
 from rlctl.evaluate.metrics import EpisodeTracker
-from rlctl.evaluate.runner import EpisodeBatch, evaluate
+from rlctl.evaluate.runner import evaluate
 from rlctl.output.recording import APP_ID, recording_id
 from rlctl.record.episode import falling_edges, rising_edges
 from rlctl.record.eval_recording import episode_path, write_eval_recording

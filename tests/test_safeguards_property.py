@@ -11,7 +11,7 @@ from torch import nn
 
 from rlctl.controllers.safeguards import with_safeguards
 from rlctl.envs.build import make_env
-from rlctl.evaluate.runner import run_episodes
+from rlctl.evaluate.flight import run_episodes
 from rlctl.policies.registry import ControllerContext, make_controller
 from rlctl.schema.env import EnvSpec, turn_following_edge, validate_env, validate_scenario
 from rlctl.sim.physics import min_turn_radius

@@ -8,10 +8,11 @@ the safeguards. The env transforms and the controllers both build it from these 
 from __future__ import annotations
 
 import torch
-from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from rlctl.controllers.keyed import KeyedModule
 from rlctl.controllers.safeguards import safeguard_module
 from rlctl.schema.control import ControlSpec, SafeguardSpec
 from rlctl.sim.observation import formation_observation
@@ -66,7 +67,7 @@ def action_path(
     """``source`` (a TensorDict module writing ``action``) then padding, then safeguards."""
     modules = [source]
     if heading_only:
-        modules.append(TensorDictModule(PadSpeed(), in_keys=["action"], out_keys=["action"]))
+        modules.append(KeyedModule(PadSpeed(), in_keys=["action"], out_keys=["action"]))
     if safeguards:
         modules.append(safeguard_module(limits, control, spec))
     return TensorDictSequential(*modules)
@@ -74,7 +75,7 @@ def action_path(
 
 def network_controller(actor, distance_scale: float, **path) -> TensorDictSequential:
     """A trained actor as a controller: observation, deterministic actor, action path."""
-    observe = TensorDictModule(
+    observe = KeyedModule(
         Observation(distance_scale), in_keys=["rel_pos", "rel_heading"], out_keys=["observation"]
     )
     return action_path(TensorDictSequential(observe, Deterministic(actor)), **path)

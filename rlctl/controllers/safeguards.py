@@ -25,10 +25,11 @@ import math
 from dataclasses import replace
 
 import torch
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictSequential
 from torch import nn
 
 from rlctl.controllers.baselines import proportional_command
+from rlctl.controllers.keyed import KeyedModule
 from rlctl.schema.control import CONE_SLACK, ControlSpec, SafeguardSpec
 from rlctl.sim.physics import (
     FlightLimits,
@@ -117,9 +118,9 @@ class Safeguarded(nn.Module):
 
 def safeguard_module(
     limits: FlightLimits, control: ControlSpec, spec: SafeguardSpec
-) -> TensorDictModule:
+) -> KeyedModule:
     """``Safeguarded`` on TensorDict keys: rewrites ``action`` and writes the flags."""
-    return TensorDictModule(
+    return KeyedModule(
         Safeguarded(limits, control, spec),
         in_keys=["action", "rel_pos", "rel_heading", "set_velocity"],
         out_keys=["action", *SAFEGUARD_FLAGS],

@@ -11,10 +11,11 @@ import math
 from dataclasses import replace
 
 import torch
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictSequential
 from torch import nn
 
 from rlctl.controllers.baselines import CONTROLLER_KEYS
+from rlctl.controllers.keyed import KeyedModule
 from rlctl.controllers.safeguards import safeguard_module
 from rlctl.schema.control import SafeguardSpec
 from rlctl.schema.supervisor import (
@@ -121,7 +122,7 @@ def supervised_controller(
     validate_zone_map(spec)  # a gap would send positions to zone 0's controller
     on = replace(safeguards, direction=True, speed=True)
     return TensorDictSequential(
-        TensorDictModule(
+        KeyedModule(
             Allocate(spec, modules),
             in_keys=CONTROLLER_KEYS,
             out_keys=["action", "zone", "grid_clamped"],

@@ -183,14 +183,14 @@ class DroneFormationEnv(EnvBase):
         """Put back what ``process_rng_state`` returned."""
         torch.set_rng_state(state)
 
-    def join_time_bound(self) -> torch.Tensor:
-        """Per env, the certified lower bound on the time to join of the episodes just
-        reset (s; ``rlctl.sim.bounds``): no compliant controller joins sooner."""
+    def join_time_bound(self, envs: slice = slice(None)) -> torch.Tensor:
+        """Per env of ``envs``, the certified lower bound on the time to join of the
+        episodes just reset (s; ``rlctl.sim.bounds``): no compliant controller joins sooner."""
         plan = self._plan
         return join_time_lower_bound(
-            self._state,
-            plan.seg_end,
-            plan.seg_rate,
+            {k: v[envs] for k, v in self._state.items()},
+            plan.seg_end[:, envs],
+            plan.seg_rate[:, envs],
             self.limits,
             self.scenario.end_distance,
             self.max_steps,

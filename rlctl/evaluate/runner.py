@@ -8,10 +8,10 @@ from dataclasses import replace
 
 import torch
 
-from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
 from rlctl.envs.build import make_env
 from rlctl.evaluate.batch import EpisodeBatch
-from rlctl.evaluate.metrics import METRIC_COLUMNS, Attribution, EpisodeTracker
+from rlctl.evaluate.flight import Lane, fly_side_by_side
+from rlctl.evaluate.metrics import METRIC_COLUMNS
 from rlctl.evaluate.reference import best_of
 from rlctl.output.progress import progress
 from rlctl.policies.registry import (
@@ -24,19 +24,6 @@ from rlctl.schema.device import resolve_device
 from rlctl.schema.env import validate_scenarios
 from rlctl.schema.eval import EvalConfig
 
-TRACE_KEYS = [
-    "drone_pos",
-    "set_pos",
-    "swarm_pos",
-    "drone_heading",
-    "rel_heading",
-    "speed",
-    "distance",
-    "violation",
-    "accel",
-    "turn_rate",
-]
-
 PolicyFactory = Callable[[str, int], torch.nn.Module]
 """``(scenario name, batch seed) -> policy``."""
 
@@ -44,63 +31,6 @@ PolicyFactory = Callable[[str, int], torch.nn.Module]
 def stable_seed(*parts) -> int:
     """A seed derived from names and numbers, identical across runs and machines."""
     return zlib.crc32("/".join(map(str, parts)).encode()) % (2**31)
-
-
-@torch.no_grad()
-def run_episodes(
-    env,
-    policy,
-    *,
-    zigzag_threshold: float,
-    record: int | torch.Tensor = 0,
-    zone_is_rl=None,
-    time_bound=None,
-) -> EpisodeBatch:
-    """Run every episode of the batched ``env`` to its end (no auto-reset).
-
-    ``zone_is_rl``: for the supervisor, which zones hand the step to DISCRETE RL.
-    ``time_bound``: the episodes' lower bounds on the time to join, if already known (they
-    depend on the episodes only, not on the controller); computed otherwise.
-    The traces of the first ``record`` episodes (or of the batch positions ``record``
-    lists) hold row t = the state at step t and what the policy wrote there (safeguard
-    flags, zone), plus ``zigzag``: a zigzag ends at row t.
-    """
-    td = env.reset()
-    base = env.base_env
-    time_bound = base.join_time_bound() if time_bound is None else time_bound
-    tracker = EpisodeTracker(td, base.limits.dt, zigzag_threshold)
-    n, dev = td.batch_size[0], td.device
-    attribution = Attribution(n, zone_is_rl, dev)
-    idx = torch.arange(min(record, n), device=dev) if isinstance(record, int) else record.to(dev)
-    record = len(idx)
-    frames, zigzags = [], [torch.zeros(record, dtype=torch.bool, device=dev)]
-    keys = TRACE_KEYS + SAFEGUARD_FLAGS + ["zone"]
-    for _ in range(base.max_steps):
-        td = policy(td)
-        if record:
-            frames.append({k: td[k][idx].clone() for k in keys if k in td})
-        attribution.update(tracker.active, td)
-        td = env.step(td)
-        zigzags.append(tracker.update(td["next"], td.get("grid_clamped", None))[idx])
-        if tracker.all_done:
-            break
-        td = td["next"]
-    traces = {}
-    if record:
-        last = {k: td["next"][k][idx] for k in TRACE_KEYS}
-        frames.append({**frames[-1], **last})
-        traces = {k: torch.stack([f[k] for f in frames]) for k in frames[0]}
-        traces["zigzag"] = torch.stack(zigzags)
-    lengths = tracker.steps[idx].clone()
-    metrics = {**tracker.results(), **attribution.results(tracker.steps)}
-    metrics.update(
-        start_distance=tracker.d0.double(),
-        time_bound=time_bound.double(),
-        turns_seen=base.turns_seen(tracker.steps),
-    )
-    # the tables and recordings read these element by element: one copy to the host
-    on_cpu = {k: v.cpu() for k, v in metrics.items()}
-    return EpisodeBatch(on_cpu, {k: v.cpu() for k, v in traces.items()}, lengths.cpu())
 
 
 def open_controllers(cfg: EvalConfig, names: list[str]) -> Controllers:
@@ -128,24 +58,27 @@ def evaluate(
     fly = _Flights(cfg, open_controllers(cfg, registry_names), overrides)
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
-    pairs = [(s, c) for s in cfg.scenarios for c in cfg.controllers]
-    bar = progress(pairs, desc="eval", unit="run", disable=not cfg.progress)
+    batches = [(s, b) for s in cfg.scenarios for b in range(0, cfg.episodes, cfg.batch_size)]
+    bar = progress(batches, desc="eval", unit="batch", disable=not cfg.progress)
     first = cfg.record.select == "first"
-    for scenario_name, controller in bar:
-        bar.set_postfix_str(f"{scenario_name} / {controller}")
-        mine = []
-        for start in range(0, cfg.episodes, cfg.batch_size):
-            episodes = torch.arange(start, min(start + cfg.batch_size, cfg.episodes))
-            record = cfg.record.episodes if start == 0 and first else 0
+    by_pair: dict[tuple[str, str], list[dict]] = {}
+    for scenario_name, start in bar:
+        bar.set_postfix_str(scenario_name)
+        episodes = torch.arange(start, min(start + cfg.batch_size, cfg.episodes))
+        record = cfg.record.episodes if start == 0 and first else 0
+        fly.together(scenario_name, cfg.controllers, episodes, record)
+        for controller in cfg.controllers:
             batch = fly(scenario_name, controller, episodes, record)
             if record:
                 recorded[(scenario_name, controller)] = batch
+            mine = by_pair.setdefault((scenario_name, controller), [])
             for i, episode in enumerate(episodes.tolist()):
                 row = {"scenario": scenario_name, "controller": controller}
                 row["flown_by"] = batch.flown_by[i] if batch.flown_by else controller
                 row.update(episode=episode, seed=cfg.seed)
                 row.update({k: batch.metrics[k][i].item() for k in METRIC_COLUMNS})
                 mine.append(row)
+    for (scenario_name, controller), mine in by_pair.items():
         rows += mine
         if not first and cfg.record.episodes > 0:  # fly their batches again, recorded
             chosen = select_episodes(mine, cfg.record.select, cfg.record.episodes)
@@ -184,9 +117,9 @@ def _replay(fly, cfg: EvalConfig, scenario_name: str, controller: str, chosen: l
 
 
 class _Flights:
-    """Flies a batch of chosen episodes of (scenario, controller), remembering each
-    batch's lower bounds on the time to join (they depend on the episodes only) and each
-    flight (deterministic: a reference member also evaluated on its own flies once)."""
+    """Flies batches of chosen episodes of a scenario, remembering each batch's lower
+    bounds on the time to join (they depend on the episodes only) and each flight
+    (deterministic: a reference member also evaluated on its own flies once)."""
 
     def __init__(self, cfg: EvalConfig, controllers: Controllers, overrides: dict):
         self.cfg, self.controllers, self.overrides = cfg, controllers, overrides
@@ -195,46 +128,62 @@ class _Flights:
         self.flown: dict[tuple, EpisodeBatch] = {}
         self.device = resolve_device(cfg.device)
 
-    def __call__(self, scenario_name: str, controller: str, episodes: torch.Tensor, record):
+    @staticmethod
+    def _key(scenario_name: str, controller: str, episodes: torch.Tensor, record) -> tuple:
         traced = record if isinstance(record, int) else tuple(record.tolist())
-        key = (scenario_name, controller, tuple(episodes.tolist()), traced)
+        return (scenario_name, controller, tuple(episodes.tolist()), traced)
+
+    def __call__(self, scenario_name: str, controller: str, episodes: torch.Tensor, record):
+        """The flight of ``controller`` on these ``episodes``, traced as ``record`` asks."""
+        key = self._key(scenario_name, controller, episodes, record)
         if key not in self.flown:
-            self.flown[key] = self._fly(scenario_name, controller, episodes, record)
+            self.together(scenario_name, [controller], episodes, record)
         return replace(self.flown[key])  # a copy: _replay reassigns its fields
 
-    def _fly(self, scenario_name: str, controller: str, episodes: torch.Tensor, record):
-        if controller == REFERENCE:  # every member on these episodes, the best kept
-            members = self.cfg.reference_members
-            flights = [self(scenario_name, m, episodes, record) for m in members]
+    def together(self, scenario_name: str, controllers: list[str], episodes, record) -> None:
+        """Fly those of ``controllers`` (the reference: its members) not flown yet on
+        these episodes side by side, in one env batch (``rlctl.evaluate.flight``)."""
+        members = self.cfg.reference_members if REFERENCE in controllers else []
+        wanted = dict.fromkeys(c for c in [*controllers, *members] if c != REFERENCE)
+        flown = {c for c in wanted if self._key(scenario_name, c, episodes, record) in self.flown}
+        todo = [c for c in wanted if c not in flown]
+        if todo:
+            flights = self._fly(scenario_name, todo, episodes, record)
+            for controller, batch in zip(todo, flights, strict=True):
+                self.flown[self._key(scenario_name, controller, episodes, record)] = batch
+        key = self._key(scenario_name, REFERENCE, episodes, record)
+        if members and key not in self.flown:  # the best member of each episode kept
+            flights = [self.flown[self._key(scenario_name, m, episodes, record)] for m in members]
             n = len(episodes)
             traced = torch.arange(min(record, n)) if isinstance(record, int) else record
-            return best_of(flights, members, traced)
+            self.flown[key] = best_of(flights, members, traced)
+
+    def _fly(self, scenario_name: str, controllers: list[str], episodes: torch.Tensor, record):
         cfg = self.cfg
         scenario = cfg.scenario[scenario_name]
         env = make_env(
             cfg.env,
             scenario,
-            num_envs=len(episodes),
+            num_envs=len(episodes) * len(controllers),
             seed=stable_seed(cfg.seed, scenario_name),
             device=self.device,
         )
-        env.base_env.rng.start_at(episodes)
-        seed = stable_seed(cfg.seed, scenario_name, controller)
-        if controller in self.overrides:
-            policy = self.overrides[controller](scenario_name, seed)
-        else:
-            policy = self.controllers.make(controller, scenario, seed).to(self.device)
+        env.base_env.rng.start_at(episodes.repeat(len(controllers)))
+        lanes = []
+        for controller in controllers:
+            seed = stable_seed(cfg.seed, scenario_name, controller)
+            if controller in self.overrides:
+                policy = self.overrides[controller](scenario_name, seed)
+            else:
+                policy = self.controllers.make(controller, scenario, seed).to(self.device)
+            zones = self.zone_is_rl if controller == "supervised" else None
+            lanes.append(Lane(policy, record, zones))
         key = (scenario_name, *episodes.tolist())
-        batch = run_episodes(
-            env,
-            policy,
-            zigzag_threshold=cfg.zigzag_threshold,
-            record=record,
-            zone_is_rl=self.zone_is_rl if controller == "supervised" else None,
-            time_bound=self.bounds.get(key),
+        flights = fly_side_by_side(
+            env, lanes, zigzag_threshold=cfg.zigzag_threshold, time_bound=self.bounds.get(key)
         )
-        self.bounds[key] = batch.metrics["time_bound"]
-        return batch
+        self.bounds[key] = flights[0].metrics["time_bound"]
+        return flights
 
 
 MAX_VIOLATING_RECORDED = 100

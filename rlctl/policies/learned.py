@@ -15,9 +15,10 @@ from pathlib import Path
 
 import torch
 from omegaconf import OmegaConf
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictSequential
 
 from rlctl.controllers.grid import GRID_KEYS, GridLookup, GridTable, TrustMap
+from rlctl.controllers.keyed import KeyedModule
 from rlctl.controllers.learned import action_path, network_controller
 from rlctl.policies.files import (
     GRID_FORMAT,
@@ -140,7 +141,7 @@ class DiscretePolicy:
 
         The stored actions are already (heading, speed): no padding, whatever the variant.
         """
-        lookup = TensorDictModule(
+        lookup = KeyedModule(
             GridLookup(self.actions, self.spec),
             in_keys=GRID_KEYS,
             out_keys=["action", "grid_clamped"],

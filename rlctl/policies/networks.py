@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from tensordict.nn import InteractionType, NormalParamExtractor, TensorDictModule
+from tensordict.nn import InteractionType, NormalParamExtractor
 from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal
 
+from rlctl.controllers.keyed import KeyedModule
 from rlctl.schema.train import TrainConfig
 from rlctl.sim.observation import OBSERVATION_SIZE
 
@@ -30,7 +31,7 @@ def make_actor(cfg: TrainConfig) -> ProbabilisticActor:
         ),
         NormalParamExtractor(scale_mapping="biased_softplus_1.0"),
     )
-    module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
+    module = KeyedModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
     return ProbabilisticActor(
         module,
         in_keys=["loc", "scale"],

@@ -35,6 +35,7 @@ from rlctl.controllers.baselines import (
 )
 from rlctl.controllers.grid import GridLookup
 from rlctl.controllers.intercept import EDGE_DEG, Intercept
+from rlctl.controllers.keyed import KeyedModule
 from rlctl.controllers.optimal import Optimal
 from rlctl.controllers.safeguards import with_safeguards
 from rlctl.controllers.supervisor import GridActions, supervised_controller, zone_controllers
@@ -104,7 +105,7 @@ def _baseline(make_module):
     def factory(ctrl: Controllers, scenario, seed, safeguards):
         ctx = ctrl.ctx
         module = make_module(ctx, seed, scenario, bool(safeguards))
-        policy = TensorDictModule(module, in_keys=module_keys(module), out_keys=["action"])
+        policy = KeyedModule(module, in_keys=module_keys(module), out_keys=["action"])
         if safeguards:
             return with_safeguards(policy, ctx.limits, ctx.control, ctx.safeguards)
         return policy
@@ -139,7 +140,7 @@ def _supervised(ctrl: Controllers, scenario, seed, safeguards):
 def _optimal(ctrl: Controllers, scenario: ScenarioSpec, seed, safeguards):
     ctx = ctrl.ctx
     module = Optimal(ctx.limits, ctx.control, scenario, spec=ctx.optimal, seed=seed)
-    return TensorDictModule(module, in_keys=module_keys(module), out_keys=["action"])
+    return KeyedModule(module, in_keys=module_keys(module), out_keys=["action"])
 
 
 INTERCEPT_AXIS_AIM = 0.6

@@ -62,36 +62,54 @@ def join_time_lower_bound(
     """
     dt, sub = limits.dt, limits.substeps
     x0, y0 = state["x"].double(), state["y"].double()
-    sx, sy, sh, time = state["swarm_x"], state["swarm_y"], state["swarm_heading"], state["time"]
-    ox, oy = state["off_x"], state["off_y"]
     # directions in the initial swarm frame: along and across the swarm are among them
     f64 = {"dtype": torch.float64, "device": x0.device}
     grid = torch.arange(DIRECTIONS, **f64) * (2 * math.pi / DIRECTIONS)
-    theta = sh.double()[:, None] + grid
-    ux, uy = torch.cos(theta), torch.sin(theta)
+    theta = state["swarm_heading"].double()[:, None] + grid
     n = x0.shape[0]
-    support = torch.zeros(n, DIRECTIONS, **f64)
     bound = torch.full((n,), math.inf, **f64)
-    open_ = torch.ones(n, dtype=torch.bool, device=x0.device)
-    reach = torch.maximum(x0.abs(), y0.abs())
+    # Per open episode; rows whose bound is found are dropped (every row's arithmetic is
+    # its own, so the survivors' numbers do not change): the loop runs as long as the
+    # slowest episode, but on fewer and fewer rows.
+    row = {
+        "index": torch.arange(n, device=x0.device),
+        "x0": x0,
+        "y0": y0,
+        **{k: state[k] for k in ("swarm_x", "swarm_y", "swarm_heading", "time", "off_x", "off_y")},
+        "reach": torch.maximum(x0.abs(), y0.abs()),
+        "theta": theta,
+        "ux": torch.cos(theta),
+        "uy": torch.sin(theta),
+        "support": torch.zeros(n, DIRECTIONS, **f64),
+        "before": _support(theta - state["swarm_heading"].double()[:, None], limits.v_max),
+        "open": torch.ones(n, dtype=torch.bool, device=x0.device),
+    }
+    plan = {"seg_end": seg_end, "seg_rate": seg_rate}  # [K, N]: episodes on dim 1
     for k in range(1, max_steps + 1):
-        rate = turn_rate(seg_end, seg_rate, time)
-        new_sx, new_sy, new_sh = advance_swarm(sx, sy, sh, rate, limits.swarm_speed, dt)
-        new_sh = wrap_angle(new_sh)
-        before = _support(theta - sh.double()[:, None], limits.v_max)
-        after = _support(theta - new_sh.double()[:, None], limits.v_max)
-        support += torch.maximum(before, after) * dt
-        sx, sy, sh, time = new_sx, new_sy, new_sh, time + dt
+        r = row
+        rate = turn_rate(plan["seg_end"], plan["seg_rate"], r["time"])
+        sx, sy, sh = advance_swarm(
+            r["swarm_x"], r["swarm_y"], r["swarm_heading"], rate, limits.swarm_speed, dt
+        )
+        sh = wrap_angle(sh)
+        after = _support(r["theta"] - sh.double()[:, None], limits.v_max)
+        r["support"] += torch.maximum(r["before"], after) * dt
+        r.update(swarm_x=sx, swarm_y=sy, swarm_heading=sh, time=r["time"] + dt, before=after)
         c, s = torch.cos(sh), torch.sin(sh)
-        dx = (sx + c * ox - s * oy).double() - x0  # the env's own float32 set point
-        dy = (sy + s * ox + c * oy).double() - y0
-        magnitude = reach + limits.v_max * k * dt
+        ox, oy = r["off_x"], r["off_y"]
+        dx = (sx + c * ox - s * oy).double() - r["x0"]  # the env's own float32 set point
+        dy = (sy + s * ox + c * oy).double() - r["y0"]
+        magnitude = r["reach"] + limits.v_max * k * dt
         drift = 2 * k * sub * F32_EPS * (magnitude + limits.v_max * dt / sub)
-        gap = dx[:, None] * ux + dy[:, None] * uy - end_distance - SLACK - drift[:, None]
-        reachable = (gap <= support).all(-1)
-        newly = reachable & open_
-        bound = torch.where(newly, k * dt, bound)
-        open_ &= ~reachable
-        if not open_.any():
+        gap = dx[:, None] * r["ux"] + dy[:, None] * r["uy"] - end_distance - SLACK
+        reachable = (gap - drift[:, None] <= r["support"]).all(-1)
+        bound[r["index"][reachable & r["open"]]] = k * dt
+        r["open"] &= ~reachable
+        still = int(r["open"].sum())
+        if still == 0:
             break
+        if still <= 0.75 * len(r["open"]):  # drop the closed rows
+            keep = r["open"]
+            row = {key: v[keep] for key, v in r.items()}
+            plan = {key: v[:, keep] for key, v in plan.items()}
     return bound
