@@ -81,6 +81,18 @@ def test_straight_swarm_bound_is_the_closed_form(along, closing):
     assert torch.all(bound <= math.ceil(exact) + lim.dt)
 
 
+def test_each_episodes_bound_is_its_own():
+    """The bound drops the rows it has settled as it goes: an episode's bound must not
+    depend on which others share its batch, and some must settle long before others."""
+    env = make_env(CFG.env, CFG.scenario["full_trajectory"], num_envs=40, seed=3)
+    env.reset()
+    base = env.base_env
+    whole = base.join_time_bound()
+    assert whole.max() > 2 * whole.min()
+    for envs in (slice(0, 1), slice(5, 17), slice(17, 40)):
+        assert torch.equal(base.join_time_bound(envs), whole[envs]), envs
+
+
 def test_a_time_limit_no_controller_can_meet_is_reported(tmp_path, capsys):
     """30 s is too short to lose 10-30 km on the swarm: every episode is certified
     unjoinable, the table says so and the job warns; with the default limit none is."""

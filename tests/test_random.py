@@ -51,18 +51,22 @@ def _comparable(rows):
 
 
 def test_a_controller_flown_beside_others_flies_as_alone():
-    """``rlctl eval`` flies a scenario's controllers side by side in one env batch: the
-    network (its matrix products round by batch layout), a safeguarded law and a law that
-    ends sooner must each give the numbers and the recorded traces they give alone."""
-    base = ["episodes=6", "scenarios=[catch_up]", "record.episodes=2"]
+    """``rlctl eval`` flies a scenario's controllers side by side in one env batch, and
+    scenarios in forked workers: the network (its kernels round by batch layout), a
+    safeguarded law and a law that ends sooner must each give the numbers and the recorded
+    traces they give alone, in this process."""
+    base = ["episodes=37", "scenarios=[catch_up,turning]", "record.episodes=2"]
     together = ["pursuit", "rl", "proportional+safeguards"]
-    rows, recorded = evaluate(eval_config(*base, f"controllers=[{','.join(together)}]"))
+    shared = eval_config(*base, f"controllers=[{','.join(together)}]", "workers=2")
+    rows, recorded = evaluate(shared)
     for controller in together:
-        alone_rows, alone = evaluate(eval_config(*base, f"controllers=[{controller}]"))
+        config = eval_config(*base, f"controllers=[{controller}]", "workers=1")
+        alone_rows, alone = evaluate(config)
         mine = [r for r in rows if r["controller"] == controller]
         assert _comparable(mine) == _comparable(alone_rows), controller
-        side, solo = recorded[("catch_up", controller)], alone[("catch_up", controller)]
-        assert torch.equal(side.lengths, solo.lengths)
-        assert set(side.traces) == set(solo.traces)
-        for key, trace in solo.traces.items():
-            assert torch.equal(side.traces[key], trace), (controller, key)
+        for scenario in ("catch_up", "turning"):
+            side, solo = recorded[(scenario, controller)], alone[(scenario, controller)]
+            assert torch.equal(side.lengths, solo.lengths)
+            assert set(side.traces) == set(solo.traces)
+            for key, trace in solo.traces.items():
+                assert torch.equal(side.traces[key], trace), (controller, key)

@@ -42,6 +42,8 @@ CASES = [
     (["eval", "controllers=[grid]", f"grid={POLICY}"], "format 'rlctl-policy-1', expected"),
     (["eval", "scenarios=[nowhere]"], "scenarios='nowhere' is invalid"),
     (["eval", "batch_size=0"], "batch_size=0 is invalid: allowed >= 1"),
+    (["eval", "workers=-1"], "workers=-1 is invalid: allowed >= 0 (0 = one per CPU core)"),
+    (["eval", "controllers=[pursuit,rl,pursuit]"], "allowed no duplicates"),
     (["eval", "safeguards.handoff_gain=0"], "safeguards.handoff_gain=0.0 is invalid: allowed null"),
     (
         ["eval", "control.cone_margin=90"],

@@ -53,6 +53,9 @@ class Lane:
     """The state after the block's last episode ended (None while one flies)."""
 
     def start(self, m: int, device) -> None:
+        """Fresh counts for a block of ``m`` episodes (a lane flies once)."""
+        if self.frames or self.last is not None:
+            raise RuntimeError("a Lane flies one batch of episodes; make a new one")
         r = self.record
         self.idx = torch.arange(min(r, m), device=device) if isinstance(r, int) else r.to(device)
         self.attribution = Attribution(m, self.zone_is_rl, device)
@@ -67,10 +70,11 @@ class Lane:
         self.attribution.update(active, out)
         return out
 
-    def stepped(self, next_td, zigzag: torch.Tensor, active: torch.Tensor) -> None:
-        """After the env step: the zigzags that ended, and the final row once all ended."""
+    def stepped(self, next_td, zigzag: torch.Tensor, flying: bool) -> None:
+        """After the env step: the zigzags that ended, and the final row once none of the
+        block's episodes is ``flying`` any more."""
         self.zigzags.append(zigzag[self.idx])
-        if not bool(active.any()):
+        if not flying:
             self.last = {k: next_td[k][self.idx] for k in TRACE_KEYS}
 
     def traces(self) -> dict[str, torch.Tensor]:
@@ -113,8 +117,10 @@ def fly_side_by_side(
 
     ``time_bound``: the episodes' lower bounds on the time to join, if already known (they
     depend on the episodes only, not on the controller); computed otherwise, on the first
-    block (the blocks fly the same episodes). A lane's controller is no longer called once
-    its episodes have all ended; its block then flies its last command, uncounted.
+    block (the blocks fly the same episodes: checked). A lane's controller is no longer
+    called once its episodes have all ended; its block then flies its last command,
+    uncounted. Each lane needs its own policy module: one stateful module in two lanes
+    would see the two blocks alternately.
     """
     td = env.reset()
     base = env.base_env
@@ -123,6 +129,9 @@ def fly_side_by_side(
     if m * len(lanes) != n:
         raise ValueError(f"{n} envs do not split into {len(lanes)} equal blocks")
     blocks = [slice(j * m, (j + 1) * m) for j in range(len(lanes))]
+    episodes = td["episode"].reshape(len(lanes), m)
+    if not bool((episodes == episodes[0]).all()):
+        raise ValueError("the blocks of a side-by-side flight must fly the same episodes")
     if time_bound is None:
         time_bound = base.join_time_bound(blocks[0])
     tracker = EpisodeTracker(td, base.limits.dt, zigzag_threshold)
@@ -140,9 +149,10 @@ def fly_side_by_side(
         td["action"] = actions[0] if len(lanes) == 1 else torch.cat(actions)
         td = env.step(td)
         zigzag = tracker.update(td["next"], torch.cat(clamped))
-        for lane, block in zip(lanes, blocks, strict=True):
+        flying = tracker.active.view(len(lanes), m).any(1).tolist()  # one host sync
+        for lane, block, still in zip(lanes, blocks, flying, strict=True):
             if lane.last is None:
-                lane.stepped(td["next"][block], zigzag[block], tracker.active[block])
+                lane.stepped(td["next"][block], zigzag[block], still)
         if tracker.all_done:
             break
         td = td["next"]
@@ -158,7 +168,10 @@ def fly_side_by_side(
 
 def _block_copy(td: TensorDict, block: slice) -> TensorDict:
     """A fresh copy of the rows ``block`` of the flat ``td`` (the env's outputs), built
-    directly: 2.5x faster than ``td[block].clone()``, the same tensors."""
+    directly: 2.5x faster than ``td[block].clone()``, the same tensors. ``clone`` keeps
+    each tensor's strides (an ``[N, 2]`` entry is column-major), which is what a lone
+    flight's controller sees: ``contiguous()`` would change them, and a kernel such as
+    ``atan2`` then rounds some rows differently."""
     rows = {k: v[block].clone() for k, v in td.items()}
     size = torch.Size([block.stop - block.start])
     return TensorDict._new_unsafe(rows, batch_size=size, device=td.device)

@@ -37,7 +37,7 @@ def episode_scores(metrics: dict[str, torch.Tensor]) -> torch.Tensor:
 
 def best_of(batches: list[EpisodeBatch], members: list[str], traced: torch.Tensor) -> EpisodeBatch:
     """One batch: each episode's metrics, and trace where ``traced`` (batch positions, as
-    ``run_episodes`` recorded them) holds it, from its best member; ties go to the earlier
+    ``rlctl.evaluate.flight`` recorded them) holds it, from its best member; ties go to the earlier
     member. Traces are padded to the longest by repeating their last row."""
     best = torch.stack([episode_scores(b.metrics) for b in batches]).argmin(0)
     rows = torch.arange(best.shape[0])

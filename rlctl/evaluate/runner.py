@@ -13,6 +13,7 @@ from rlctl.evaluate.batch import EpisodeBatch
 from rlctl.evaluate.flight import Lane, fly_side_by_side
 from rlctl.evaluate.metrics import METRIC_COLUMNS
 from rlctl.evaluate.reference import best_of
+from rlctl.evaluate.workers import can_fork, default_workers, forked_map
 from rlctl.output.progress import progress
 from rlctl.policies.registry import (
     REFERENCE,
@@ -58,27 +59,52 @@ def evaluate(
     fly = _Flights(cfg, open_controllers(cfg, registry_names), overrides)
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
-    batches = [(s, b) for s in cfg.scenarios for b in range(0, cfg.episodes, cfg.batch_size)]
-    bar = progress(batches, desc="eval", unit="batch", disable=not cfg.progress)
+    bar = progress(total=len(cfg.scenarios), desc="eval", unit="scenario", disable=not cfg.progress)
+
+    def one(scenario_name: str):  # in a worker: the batches as plain arrays, to pickle
+        mine, traced = fly_scenario(fly, scenario_name)
+        return mine, {key: batch.to_arrays() for key, batch in traced.items()}
+
+    workers = eval_workers(cfg, overrides)
+    for mine, traced in forked_map(one, cfg.scenarios, workers):
+        rows += mine
+        recorded.update({key: EpisodeBatch.from_arrays(a) for key, a in traced.items()})
+        bar.update(1)
+    bar.close()
+    return rows, recorded
+
+
+def eval_workers(cfg: EvalConfig, overrides: dict) -> int:
+    """Processes flying scenarios at once: ``cfg.workers`` (0: one per core), and 1 where
+    forking is unsafe: a live trainer's policy (overrides), a GPU, no fork."""
+    if overrides or resolve_device(cfg.device).type != "cpu" or not can_fork():
+        return 1
+    return cfg.workers or default_workers(len(cfg.scenarios))
+
+
+def fly_scenario(fly: _Flights, scenario_name: str) -> tuple[list[dict], dict]:
+    """Every controller on ``cfg.episodes`` episodes of the scenario, batch by batch: the
+    metric rows (by controller, then episode) and the recorded episodes."""
+    cfg = fly.cfg
     first = cfg.record.select == "first"
-    by_pair: dict[tuple[str, str], list[dict]] = {}
-    for scenario_name, start in bar:
-        bar.set_postfix_str(scenario_name)
+    by_controller: dict[str, list[dict]] = {c: [] for c in cfg.controllers}
+    recorded: dict[tuple[str, str], EpisodeBatch] = {}
+    for start in range(0, cfg.episodes, cfg.batch_size):
         episodes = torch.arange(start, min(start + cfg.batch_size, cfg.episodes))
         record = cfg.record.episodes if start == 0 and first else 0
         fly.together(scenario_name, cfg.controllers, episodes, record)
-        for controller in cfg.controllers:
+        for controller in by_controller:
             batch = fly(scenario_name, controller, episodes, record)
             if record:
                 recorded[(scenario_name, controller)] = batch
-            mine = by_pair.setdefault((scenario_name, controller), [])
             for i, episode in enumerate(episodes.tolist()):
                 row = {"scenario": scenario_name, "controller": controller}
                 row["flown_by"] = batch.flown_by[i] if batch.flown_by else controller
                 row.update(episode=episode, seed=cfg.seed)
                 row.update({k: batch.metrics[k][i].item() for k in METRIC_COLUMNS})
-                mine.append(row)
-    for (scenario_name, controller), mine in by_pair.items():
+                by_controller[controller].append(row)
+    rows = []
+    for controller, mine in by_controller.items():
         rows += mine
         if not first and cfg.record.episodes > 0:  # fly their batches again, recorded
             chosen = select_episodes(mine, cfg.record.select, cfg.record.episodes)
@@ -90,8 +116,9 @@ def evaluate(
 
 def _replay(fly, cfg: EvalConfig, scenario_name: str, controller: str, chosen: list[int]):
     """The ``chosen`` episodes, traced: each batch that held one is flown again exactly as
-    before (same episodes, same batch: CPU kernels round differently at other batch sizes),
-    and the traces of the chosen columns are joined, padded to the longest."""
+    before (same episodes, same batch: CPU kernels round differently at other batch sizes;
+    alone this time, which gives what side by side gave: ``rlctl.evaluate.flight``), and
+    the traces of the chosen columns are joined, padded to the longest."""
     parts = []
     for start in sorted({e // cfg.batch_size * cfg.batch_size for e in chosen}):
         episodes = torch.arange(start, min(start + cfg.batch_size, cfg.episodes))

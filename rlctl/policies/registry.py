@@ -219,6 +219,7 @@ def _parse(name: str) -> tuple[Entry, bool]:
 def check_controller_names(names: list[str], policy: str | None, grid: str | None) -> None:
     """A non-empty list of known names, and the files they need named (none is opened)."""
     require(len(names) > 0, "controllers", names, f"a non-empty list of {known_controllers()}")
+    require(len(set(names)) == len(names), "controllers", names, "no duplicates")
     for name in names:  # every name, before the files
         _parse(name)
     _check_needs(names, policy, grid)

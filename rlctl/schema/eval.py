@@ -54,7 +54,8 @@ class EvalConfig:
     episodes: int = 500
     """Episodes per scenario and controller (the same episodes for every controller)."""
     batch_size: int = 1024
-    """Episodes simulated in one batch; ``episodes`` is split into batches of this size."""
+    """Episodes per batch; ``episodes`` is split into batches of this size. One env holds a
+    batch for each controller (and reference member) flown side by side."""
     seed: int = 0
     """Seed of the episodes: each one's start and random stream derive from (seed,
     scenario, episode index) alone."""
@@ -63,6 +64,9 @@ class EvalConfig:
     record: RecordSpec = field(default_factory=RecordSpec)
     progress: bool = True
     """A progress bar on stderr."""
+    workers: int = 0
+    """Processes flying scenarios at once (forked, on the CPU): 0 = one per CPU core, at
+    most one per scenario; 1 = all in this process. The numbers do not depend on it."""
     policy: str | None = None
     """Trained policy (policy file or training run directory) for the ``rl`` controller."""
     grid: str | None = None
@@ -103,6 +107,7 @@ def validate_eval(cfg: EvalConfig) -> None:
     validate_device(cfg.device)
     require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
     require(cfg.batch_size >= 1, "batch_size", cfg.batch_size, ">= 1")
+    require(cfg.workers >= 0, "workers", cfg.workers, ">= 0 (0 = one per CPU core)")
     require(cfg.record.episodes >= 0, "record.episodes", cfg.record.episodes, ">= 0")
     require(
         cfg.record.select in RECORD_SELECTIONS,
