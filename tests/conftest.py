@@ -58,8 +58,10 @@ def train_config(*overrides):
 
 
 def eval_config(*overrides):
-    """A validated EvalConfig from the shipped YAML plus overrides (progress bar off)."""
-    return to_eval_config(compose_raw(["progress=false", *overrides]))
+    """A validated EvalConfig from the shipped YAML plus overrides (progress bar off; one
+    process unless ``workers=`` says otherwise: xdist already fills the cores)."""
+    one = [] if any(o.startswith("workers=") for o in overrides) else ["workers=1"]
+    return to_eval_config(compose_raw(["progress=false", *one, *overrides]))
 
 
 @pytest.fixture

@@ -1,9 +1,12 @@
 """Counter-based randomness: uniform, independent across names, and an episode is the same
 whatever batch it runs in (the determinism promise: same config and seed, same numbers)."""
 
+import pytest
 import torch
 
+from rlctl.evaluate import runner, workers
 from rlctl.evaluate.runner import evaluate
+from rlctl.evaluate.workers import forked_map
 from rlctl.sim.random import EpisodeStream, episode_keys, integers, uniform
 
 from .conftest import eval_config
@@ -50,23 +53,48 @@ def _comparable(rows):
     return [{k: None if v != v else v for k, v in r.items()} for r in rows]
 
 
-def test_a_controller_flown_beside_others_flies_as_alone():
+def test_a_controller_flown_beside_others_flies_as_alone(monkeypatch):
     """``rlctl eval`` flies a scenario's controllers side by side in one env batch, and
-    scenarios in forked workers: the network (its kernels round by batch layout), a
-    safeguarded law and a law that ends sooner must each give the numbers and the recorded
-    traces they give alone, in this process."""
+    scenarios in forked workers on one torch thread each: the network (its kernels round
+    by batch layout), a safeguarded law and a law that ends sooner must each give the
+    numbers and the recorded traces they give alone, in this process, on two threads."""
     base = ["episodes=37", "scenarios=[catch_up,turning]", "record.episodes=2"]
     together = ["pursuit", "rl", "proportional+safeguards"]
+    pools = []
+
+    def spied(function, items, n):
+        pools.append(n)
+        return forked_map(function, items, n)
+
+    monkeypatch.setattr(runner, "forked_map", spied)
     shared = eval_config(*base, f"controllers=[{','.join(together)}]", "workers=2")
     rows, recorded = evaluate(shared)
-    for controller in together:
-        config = eval_config(*base, f"controllers=[{controller}]", "workers=1")
-        alone_rows, alone = evaluate(config)
-        mine = [r for r in rows if r["controller"] == controller]
-        assert _comparable(mine) == _comparable(alone_rows), controller
-        for scenario in ("catch_up", "turning"):
-            side, solo = recorded[(scenario, controller)], alone[(scenario, controller)]
-            assert torch.equal(side.lengths, solo.lengths)
-            assert set(side.traces) == set(solo.traces)
-            for key, trace in solo.traces.items():
-                assert torch.equal(side.traces[key], trace), (controller, key)
+    assert pools == [2] and workers.may_fork()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        for controller in together:
+            alone_rows, alone = evaluate(eval_config(*base, f"controllers=[{controller}]"))
+            mine = [r for r in rows if r["controller"] == controller]
+            assert _comparable(mine) == _comparable(alone_rows), controller
+            for scenario in ("catch_up", "turning"):
+                side, solo = recorded[(scenario, controller)], alone[(scenario, controller)]
+                assert torch.equal(side.lengths, solo.lengths)
+                assert set(side.traces) == set(solo.traces)
+                for key, trace in solo.traces.items():
+                    assert torch.equal(side.traces[key], trace), (controller, key)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def test_an_error_in_a_worker_is_raised_here_in_one_line():
+    """The CLI reports an error's first line and its cause's: a worker's error must come
+    back with its own message, the remote traceback as a note, not as the cause."""
+
+    def fail(item):
+        raise ValueError(f"bad item {item}")
+
+    with pytest.raises(ValueError, match="bad item") as caught:
+        list(forked_map(fail, [1, 2], 2))
+    assert caught.value.__cause__ is None
+    assert any("Traceback" in note for note in caught.value.__notes__)

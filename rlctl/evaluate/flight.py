@@ -153,7 +153,7 @@ def fly_side_by_side(
         for lane, block, still in zip(lanes, blocks, flying, strict=True):
             if lane.last is None:
                 lane.stepped(td["next"][block], zigzag[block], still)
-        if tracker.all_done:
+        if not any(flying):
             break
         td = td["next"]
     metrics = tracker.results()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Callable
+from contextlib import closing
 from dataclasses import replace
 
 import torch
@@ -13,7 +14,7 @@ from rlctl.evaluate.batch import EpisodeBatch
 from rlctl.evaluate.flight import Lane, fly_side_by_side
 from rlctl.evaluate.metrics import METRIC_COLUMNS
 from rlctl.evaluate.reference import best_of
-from rlctl.evaluate.workers import can_fork, default_workers, forked_map
+from rlctl.evaluate.workers import default_workers, forked_map, may_fork
 from rlctl.output.progress import progress
 from rlctl.policies.registry import (
     REFERENCE,
@@ -59,27 +60,28 @@ def evaluate(
     fly = _Flights(cfg, open_controllers(cfg, registry_names), overrides)
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
-    bar = progress(total=len(cfg.scenarios), desc="eval", unit="scenario", disable=not cfg.progress)
 
     def one(scenario_name: str):  # in a worker: the batches as plain arrays, to pickle
         mine, traced = fly_scenario(fly, scenario_name)
         return mine, {key: batch.to_arrays() for key, batch in traced.items()}
 
-    workers = eval_workers(cfg, overrides)
-    for mine, traced in forked_map(one, cfg.scenarios, workers):
-        rows += mine
-        recorded.update({key: EpisodeBatch.from_arrays(a) for key, a in traced.items()})
-        bar.update(1)
-    bar.close()
+    flights = forked_map(one, cfg.scenarios, eval_workers(cfg, overrides))
+    bar = progress(total=len(cfg.scenarios), desc="eval", unit="scenario", disable=not cfg.progress)
+    with bar, closing(flights):
+        for mine, traced in flights:
+            rows += mine
+            recorded.update({key: EpisodeBatch.from_arrays(a) for key, a in traced.items()})
+            bar.update(1)
     return rows, recorded
 
 
 def eval_workers(cfg: EvalConfig, overrides: dict) -> int:
-    """Processes flying scenarios at once: ``cfg.workers`` (0: one per core), and 1 where
-    forking is unsafe: a live trainer's policy (overrides), a GPU, no fork."""
-    if overrides or resolve_device(cfg.device).type != "cpu" or not can_fork():
+    """Processes flying scenarios at once: ``cfg.workers`` (0: one per core), at most one
+    per scenario; 1 where forking is unsafe (``rlctl.evaluate.workers.may_fork``), with a
+    live trainer's policy (overrides) and on a GPU."""
+    if overrides or resolve_device(cfg.device).type != "cpu" or not may_fork():
         return 1
-    return cfg.workers or default_workers(len(cfg.scenarios))
+    return min(cfg.workers or default_workers(len(cfg.scenarios)), len(cfg.scenarios))
 
 
 def fly_scenario(fly: _Flights, scenario_name: str) -> tuple[list[dict], dict]:
