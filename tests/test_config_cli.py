@@ -158,7 +158,7 @@ def test_help_lists_the_groups_it_uses_and_what_each_key_means():
     out = run.stdout
     assert "  env: default\n" in out and "  supervisor: default, handoff, paper\n" in out
     assert "algo:" not in out and "_schema" not in out  # eval trains nothing; no schema entries
-    assert "  batch_size = 1024\n      Episodes simulated in one batch" in out
+    assert "  batch_size = 1024\n      Episodes per batch" in out
     assert "  control.cone_margin = 10.0\n      The compliant cone" in out
     assert "submitit_local" in out  # the plugins' launchers, as Hydra sees them
 
