@@ -19,10 +19,9 @@ class KeyedModule(TensorDictModule):
 
     def _write_to_tensordict(self, tensordict, tensors, tensordict_out=None, out_keys=None):
         keys = self.out_keys_source if out_keys is None else out_keys
-        plain = all(type(t) is torch.Tensor for t in tensors)
+        plain = all(type(t) is torch.Tensor for t in tensors) and len(keys) == len(tensors)
         if tensordict_out is not None or self.inplace is not True or not plain:
-            return super()._write_to_tensordict(tensordict, tensors, tensordict_out, out_keys)
-        if len(keys) != len(tensors):  # the library's own error message
+            # the library's path, and its own errors (more tensors than keys, ...)
             return super()._write_to_tensordict(tensordict, tensors, tensordict_out, out_keys)
         for key, tensor in zip(keys, tensors, strict=True):
             if key != "_":

@@ -61,16 +61,22 @@ def evaluate(
     rows: list[dict] = []
     recorded: dict[tuple[str, str], EpisodeBatch] = {}
 
-    def one(scenario_name: str):  # in a worker: the batches as plain arrays, to pickle
-        mine, traced = fly_scenario(fly, scenario_name)
-        return mine, {key: batch.to_arrays() for key, batch in traced.items()}
+    workers = eval_workers(cfg, overrides)
 
-    flights = forked_map(one, cfg.scenarios, eval_workers(cfg, overrides))
+    def one(scenario_name: str):  # from a worker, the batches as plain arrays, to pickle
+        mine, traced = fly_scenario(fly, scenario_name)
+        if workers > 1:
+            traced = {key: batch.to_arrays() for key, batch in traced.items()}
+        return mine, traced
+
+    flights = forked_map(one, cfg.scenarios, workers)
     bar = progress(total=len(cfg.scenarios), desc="eval", unit="scenario", disable=not cfg.progress)
     with bar, closing(flights):
         for mine, traced in flights:
             rows += mine
-            recorded.update({key: EpisodeBatch.from_arrays(a) for key, a in traced.items()})
+            if workers > 1:
+                traced = {key: EpisodeBatch.from_arrays(a) for key, a in traced.items()}
+            recorded.update(traced)
             bar.update(1)
     return rows, recorded
 
