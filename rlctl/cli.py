@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import importlib
 import json
 import logging
 import os
@@ -21,9 +22,6 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from rlctl.analysis import job as analysis_jobs
-from rlctl.apps import view
-from rlctl.apps.help import command_help
 from rlctl.apps.preflight import (
     check_optional_groups,
     check_renamed,
@@ -31,22 +29,22 @@ from rlctl.apps.preflight import (
     lock_run_dir,
     preflight,
 )
-from rlctl.apps.reproduce import run_reproduce
 from rlctl.apps.sweep import record_failure, record_success
-from rlctl.certify import job as certify_job
-from rlctl.compare import job as compare_job
-from rlctl.evaluate.job import run_eval
 from rlctl.output.atomic import atomic_write_text
 from rlctl.output.progress import mark_swept_keys
 from rlctl.output.provenance import run_provenance
-from rlctl.policies.files import ArtifactError
 from rlctl.schema.checks import ConfigError
-from rlctl.schema.store import register_schemas
-from rlctl.schema.train import validate_train
-from rlctl.train.loop import train
 
-USER_ERRORS = (ConfigError, ArtifactError, HydraException, OmegaConfBaseException)
-"""A bad value, key or file: the user's to fix, reported in one line (exit status 2)."""
+# A command's job (torch, TorchRL, rerun, ...) is imported when the command runs: seconds
+# that `rlctl --help`, a typo and every other command do not wait for.
+
+
+def _user_error(err: BaseException) -> bool:
+    """A bad value, key or file: the user's to fix, reported in one line (exit status 2)."""
+    # imported on an error only: the policy files' module loads torch
+    from rlctl.policies.files import ArtifactError
+
+    return isinstance(err, ConfigError | ArtifactError | HydraException | OmegaConfBaseException)
 
 
 def _one_line(err: BaseException) -> str:
@@ -60,7 +58,8 @@ def _one_line(err: BaseException) -> str:
 
 
 def user_errors(command: str):
-    """Report ``USER_ERRORS`` as ``rlctl <command>: error: ...`` and exit 2, no traceback.
+    """Report a user's error (``_user_error``) as ``rlctl <command>: error: ...``, exit 2,
+    no traceback.
 
     ``HYDRA_FULL_ERROR=1`` lets them through with their traceback, for debugging. Inside a
     Hydra app it must wrap the app's body: Hydra turns any exception escaping the app into
@@ -72,8 +71,8 @@ def user_errors(command: str):
         def run(*args, **kwargs):
             try:
                 return fn(*args, **kwargs)
-            except USER_ERRORS as err:
-                if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            except Exception as err:
+                if not _user_error(err) or os.environ.get("HYDRA_FULL_ERROR") == "1":
                     raise
                 print(f"rlctl {command}: error: {_one_line(err)}", file=sys.stderr)
                 raise SystemExit(2) from None
@@ -124,6 +123,9 @@ def eval_app(cfg: DictConfig) -> float:
     """Returns the mean approach speed over scenarios and controllers (a sweep objective)."""
 
     def body(run_dir):
+        # the job, imported when it runs (see above)
+        from rlctl.evaluate.job import run_eval
+
         summary = run_eval(cfg, run_dir)
         speeds = [s["mean_approach_speed"] for by_c in summary.values() for s in by_c.values()]
         return sum(speeds) / len(speeds)
@@ -137,6 +139,10 @@ def train_app(cfg: DictConfig) -> float:
     """Returns the final spawn-ahead approach speed of ``rl`` (the Optuna objective)."""
 
     def body(run_dir):
+        # the job, imported when it runs (see above)
+        from rlctl.schema.train import validate_train
+        from rlctl.train.loop import train
+
         train_cfg = OmegaConf.to_object(cfg)
         validate_train(train_cfg)
         summary = train(train_cfg, run_dir)
@@ -146,27 +152,42 @@ def train_app(cfg: DictConfig) -> float:
     return _job(body)
 
 
-def _typed_app(command: str, job):
-    """A Hydra app that hands ``job`` the config as its dataclass and the run directory."""
+def _job_function(path: str):
+    """``"module:function"`` -> the function, its module imported now (see above)."""
+    module, name = path.split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def _typed_app(command: str, job: str):
+    """A Hydra app that hands the function ``job`` names the config as its dataclass and
+    the run directory."""
 
     @hydra.main(version_base=None, config_path="conf", config_name=command.replace("-", "_"))
     @user_errors(command)
     def app(cfg: DictConfig):
-        return _job(lambda run_dir: job(OmegaConf.to_object(cfg), run_dir))
+        return _job(lambda run_dir: _job_function(job)(OmegaConf.to_object(cfg), run_dir))
 
     return app
+
+
+def _plain(job: str):
+    """A plain command's ``main(args)``, imported when it runs."""
+    return lambda args: _job_function(job)(args)
 
 
 COMMANDS = {
     "eval": eval_app,
     "train": train_app,
-    "analyze": _typed_app("analyze", analysis_jobs.run_analyze),
-    "discretize": _typed_app("discretize", analysis_jobs.run_discretize),
-    "export-c": _typed_app("export-c", analysis_jobs.run_export_c),
-    "reproduce": _typed_app("reproduce", run_reproduce),
-    "certify": _typed_app("certify", certify_job.run_certify),
+    "analyze": _typed_app("analyze", "rlctl.analysis.job:run_analyze"),
+    "discretize": _typed_app("discretize", "rlctl.analysis.job:run_discretize"),
+    "export-c": _typed_app("export-c", "rlctl.analysis.job:run_export_c"),
+    "reproduce": _typed_app("reproduce", "rlctl.apps.reproduce:run_reproduce"),
+    "certify": _typed_app("certify", "rlctl.certify.job:run_certify"),
 }
-PLAIN_COMMANDS = {"compare": compare_job.main, "view": view.main}
+PLAIN_COMMANDS = {
+    "compare": _plain("rlctl.compare.job:main"),
+    "view": _plain("rlctl.apps.view:main"),
+}
 SUMMARIES = {
     "eval": "evaluate controllers on scenarios: metrics.csv, summary.md, eval.rrd",
     "train": "train a SAC/PPO policy (experiment=NAME; resume=RUN continues one)",
@@ -236,10 +257,16 @@ def main(argv: list[str] | None = None) -> None:
     user_errors(command)(check_optional_groups)(command, rest)
     if {"--help", "-h"} & set(rest):  # with overrides: the defaults they give (experiment=)
         overrides = [a for a in rest if not a.startswith("-")]  # -m, --quick: not keys
+        # the help reads the schemas (torch): imported for --help only
+        from rlctl.apps.help import command_help
+
         _print_to_pipe(user_errors(command)(command_help)(command, SUMMARIES[command], overrides))
         return
     if command == "reproduce":  # the documented short form
         rest = ["quick=true" if a == "--quick" else a for a in rest]
+    # the schemas import torch: not needed by the usage, a typo or a renamed key
+    from rlctl.schema.store import register_schemas
+
     register_schemas()
     rest = user_errors(command)(preflight)(command, rest)
     user_errors(command)(lock_run_dir)(rest)

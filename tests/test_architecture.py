@@ -45,7 +45,9 @@ def test_imports_inside_functions_say_why():
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 for inner in ast.walk(node):
                     if isinstance(inner, ast.Import | ast.ImportFrom):
-                        above = lines[inner.lineno - 2].strip()
-                        if not above.startswith("#"):
+                        row = inner.lineno - 2  # one comment may head a block of imports
+                        while lines[row].strip().startswith(("from ", "import ")):
+                            row -= 1
+                        if not lines[row].strip().startswith("#"):
                             unexplained.append(f"{path}:{inner.lineno}")
     assert not unexplained, unexplained

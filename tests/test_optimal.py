@@ -6,9 +6,12 @@ import math
 import pytest
 import torch
 
+from rlctl.controllers.optimal import Optimal
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
-from rlctl.sim.physics import closing_speed_bound
+from rlctl.schema.control import ControlSpec, OptimalSpec
+from rlctl.sim.physics import FlightLimits, closing_speed_bound, normalize_command
+from rlctl.sim.scenario import ScenarioSpec
 
 from .conftest import eval_config
 
@@ -44,3 +47,37 @@ def test_optimal_respects_and_approaches_the_analytic_bounds():
     # distance used to count as joined, and the MPC joined 14 % of train episodes
     train = s["train"]["optimal"]
     assert train["compliant"] and train["success_rate"] == 1.0
+
+
+def test_planning_only_the_flying_episodes_changes_no_bit_of_theirs():
+    """A finished row is not planned; every flying row's command, step after step (the best
+    plan seeds the next step), is bit for bit what it is when every row is planned."""
+    lim, n, gen = FlightLimits(), 61, torch.Generator().manual_seed(3)
+    spec = OptimalSpec(candidates=12, horizon=6)  # 12: rows that do not fill a vector
+    every, flying_only = (Optimal(lim, ControlSpec(), ScenarioSpec(), spec) for _ in range(2))
+    rel_pos = torch.randn(n, 2, generator=gen) * 4000
+    rel_heading = torch.rand(n, generator=gen) - 0.5
+    speed = 70 + 130 * torch.rand(n, generator=gen)
+    set_velocity = torch.stack((140 + 20 * torch.rand(n, generator=gen), 20 * torch.rand(n)), -1)
+    set_velocity = set_velocity.t().contiguous().t()  # column-major, as the env's
+    rate, episode = 0.02 * torch.randn(n, generator=gen), torch.arange(n)
+    none_done, done = torch.zeros(n, 1, dtype=torch.bool), torch.zeros(n, 1, dtype=torch.bool)
+    for step in range(5):
+        inputs = (rel_pos, rel_heading, speed, set_velocity, rate, episode)
+        count = torch.full((n, 1), step)
+        want, got = every(*inputs, count, none_done), flying_only(*inputs, count, done)
+        flying = ~done.squeeze(1)
+        assert torch.equal(got[flying], want[flying])
+        along = normalize_command(torch.zeros(1), torch.tensor([lim.swarm_speed]), lim)
+        assert torch.equal(got[~flying], along.expand(int((~flying).sum()), 2))
+        done |= torch.rand(n, 1, generator=gen) < 0.2
+        rel_pos, rel_heading = 0.9 * rel_pos, 0.8 * rel_heading
+    assert 0 < int(done.sum()) < n
+    # The rollouts themselves (a command hides a rounding that flips no choice): the end
+    # distances of every plan, to the bit.
+    rows, plans = (~done.squeeze(1)).nonzero().squeeze(1), torch.rand(n, 12, 6, generator=gen)
+    state = (rel_pos, rel_heading, speed, rate)
+    _, want = every._rollouts(*state, set_velocity, torch.arange(n), plans - 0.5, 100 + plans)
+    flown = [t[rows] for t in state]
+    _, got = every._rollouts(*flown, set_velocity, rows, plans[rows] - 0.5, 100 + plans[rows])
+    assert torch.equal(got, want[rows])

@@ -19,19 +19,8 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.types import RunMode
 from omegaconf import OmegaConf, open_dict
 
-from rlctl.analysis.job import load_certificate, resolve_subject
-from rlctl.certify.job import load_subject
 from rlctl.conf import CONF_DIR, defaults_groups, group_options
-from rlctl.evaluate.job import check_eval
-from rlctl.evaluate.runner import open_controllers
-from rlctl.policies.files import policy_path
-from rlctl.policies.learned import load_actor, load_grid
-from rlctl.schema.analysis import validate_analyze, validate_discretize, validate_export_c
-from rlctl.schema.certify import validate_certify
 from rlctl.schema.checks import ConfigError, require
-from rlctl.schema.train import validate_train
-from rlctl.train import checkpoint as ckpt
-from rlctl.train.builders import connect_ray
 
 CONFIG_NAMES = {"export-c": "export_c"}
 LOCK_NAME = ".rlctl-lock"
@@ -118,6 +107,11 @@ def _resume_overrides(overrides: list[str]) -> list[str]:
 
 
 def _check_train(cfg, run_dir: str | None) -> None:
+    # this command's checks, imported when it runs (its job needs them next)
+    from rlctl.schema.train import validate_train
+    from rlctl.train import checkpoint as ckpt
+    from rlctl.train.builders import connect_ray
+
     validate_train(cfg)
     if cfg.collector.backend == "ray":  # before any file: an unreachable cluster writes none
         connect_ray(cfg.collector.ray)
@@ -131,27 +125,47 @@ def _check_train(cfg, run_dir: str | None) -> None:
 
 
 def _check_eval(cfg, run_dir) -> None:
+    # this command's checks, imported when it runs (its job needs them next)
+    from rlctl.evaluate.job import check_eval
+    from rlctl.evaluate.runner import open_controllers
+
     check_eval(cfg)
     open_controllers(cfg, cfg.controllers)  # opens the files it names
 
 
 def _check_analyze(cfg, run_dir) -> None:
+    # this command's checks, imported when it runs (its job needs them next)
+    from rlctl.analysis.job import load_certificate, resolve_subject
+    from rlctl.schema.analysis import validate_analyze
+
     validate_analyze(cfg)
     resolve_subject(cfg)
     load_certificate(cfg)
 
 
 def _check_discretize(cfg, run_dir) -> None:
+    # this command's checks, imported when it runs (its job needs them next)
+    from rlctl.policies.learned import load_actor
+    from rlctl.schema.analysis import validate_discretize
+
     validate_discretize(cfg)
     load_actor(cfg.policy)
 
 
 def _check_export_c(cfg, run_dir) -> None:
+    # this command's checks, imported when it runs (its job needs them next)
+    from rlctl.policies.learned import load_grid
+    from rlctl.schema.analysis import validate_export_c
+
     validate_export_c(cfg)
     load_grid(Path(cfg.grid))
 
 
 def _check_reproduce(cfg, run_dir) -> None:
+    # this command's checks, imported when it runs (its job needs them next)
+    from rlctl.evaluate.job import check_eval
+    from rlctl.policies.learned import load_actor
+
     check_eval(cfg)
     for key in ("policy", "safeguarded_policy"):
         require(getattr(cfg, key) is not None, key, None, "a policy file or run directory")
@@ -159,6 +173,11 @@ def _check_reproduce(cfg, run_dir) -> None:
 
 
 def _check_certify(cfg, run_dir) -> None:
+    # this command's checks, imported when it runs (its job needs them next)
+    from rlctl.certify.job import load_subject
+    from rlctl.policies.files import policy_path
+    from rlctl.schema.certify import validate_certify
+
     validate_certify(cfg)
     load_subject(policy_path(Path(cfg.policy)))  # the network must be one we can bound
 

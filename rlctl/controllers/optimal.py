@@ -12,6 +12,10 @@ predicted turning at its current rate (``swarm_rate``, the plan segment in force
 until the segment ends; a plan that breaks the direction constraint in its rollout is
 never chosen over one that does not (predicting the swarm straight, the 89.5 deg plans
 broke it in tight turns).
+
+Only the episodes still flying (``done`` false) are planned; a finished one is sent along
+the swarm at the swarm's speed. The MPC is the costliest controller of ``rlctl eval``, and
+half of a batch's rows have finished, on average over its steps, at the default settings.
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ class Optimal(nn.Module):
     """The MPC; a plan joins as the scenario's episodes do: within its end distance and,
     where the scenario sets a speed tolerance, at the swarm's velocity within it."""
 
-    in_keys = [*CONTROLLER_KEYS, "swarm_rate", *EPISODE_KEYS]
+    in_keys = [*CONTROLLER_KEYS, "swarm_rate", *EPISODE_KEYS, "done"]
 
     def __init__(self, limits, control: ControlSpec, scenario: ScenarioSpec, spec=None, seed=0):
         super().__init__()
@@ -62,35 +66,50 @@ class Optimal(nn.Module):
         return heading, torch.where(first, speed[..., :1], speed[..., 1:2])
 
     @torch.no_grad()
-    def forward(self, rel_pos, rel_heading, speed, set_velocity, swarm_rate, episode, step_count):
-        """Normalized first command of each env's best plan; inputs ``[N]`` / ``[N, 2]``.
+    def forward(
+        self, rel_pos, rel_heading, speed, set_velocity, swarm_rate, episode, step_count, done
+    ):
+        """Normalized first command of each flying env's best plan; inputs ``[N]`` / ``[N, 2]``.
 
         Stateful: the best plan seeds the next call while the batch size stays ``N``, so build one
-        module per batch of episodes (the registry does).
+        module per batch of episodes (the registry does). The plans and rollouts of a row do
+        not depend on the other rows, so planning only the flying ones changes no bit of theirs.
         """
         n, lim = rel_pos.shape[0], self.limits
-        headings, speeds = self._plans(step_keys(self.seed, episode, step_count))
-        if self.previous is not None and self.previous[0].shape[0] == n:
-            prev_h, prev_v = (torch.cat((p[:, 1:], p[:, -1:]), dim=1) for p in self.previous)
-            headings[:, 0], speeds[:, 0] = prev_h, prev_v
+        if self.previous is None or self.previous[0].shape[0] != n:
+            shape, dev = (n, self.spec.horizon), rel_pos.device
+            self.previous = (torch.zeros(shape, device=dev), torch.zeros(shape, device=dev))
+            self.planned = torch.zeros(n, dtype=torch.bool, device=dev)
+        rows = (~done.reshape(n)).nonzero().squeeze(1)
+        headings, speeds = self._plans(step_keys(self.seed, episode[rows], step_count[rows]))
+        seeded = self.planned[rows]  # the previous best plan, shifted by a step
+        for plan, previous in zip((headings, speeds), self.previous, strict=True):
+            shifted = torch.cat((previous[rows, 1:], previous[rows, -1:]), dim=1)
+            plan[:, 0] = torch.where(seeded[:, None], shifted, plan[:, 0])
         h = headings.shape[2]
-        cost, end_gap = self._rollouts(
-            rel_pos, rel_heading, speed, set_velocity, swarm_rate, headings, speeds
-        )
+        inputs = (rel_pos[rows], rel_heading[rows], speed[rows], swarm_rate[rows])
+        cost, end_gap = self._rollouts(*inputs, set_velocity, rows, headings, speeds)
         to_go = h + end_gap / math.hypot(lim.swarm_speed, lim.v_max)  # lower bound
         cost = torch.where(cost.isinf(), to_go, cost)
         best = cost.argmin(dim=1)
-        rows = torch.arange(n, device=rel_pos.device)
-        self.previous = (headings[rows, best], speeds[rows, best])
-        return normalize_command(headings[rows, best, 0], speeds[rows, best, 0], lim)
+        picked = torch.arange(len(rows), device=rel_pos.device), best
+        for previous, plan in zip(self.previous, (headings, speeds), strict=True):
+            previous[rows] = plan[picked]
+        self.planned[rows] = True
+        heading = torch.zeros(n, device=rel_pos.device).index_put((rows,), headings[picked][:, 0])
+        cmd_speed = torch.full((n,), lim.swarm_speed, device=rel_pos.device)
+        return normalize_command(heading, cmd_speed.index_put((rows,), speeds[picked][:, 0]), lim)
 
-    def _rollouts(self, rel_pos, rel_heading, speed, set_velocity, rate, headings, speeds):
-        """Fly every plan ``[n, K, H]`` in the frame of the swarm now, with the swarm turning
-        at its current ``rate``: the set point rides its circle, the commands are relative
-        to the turning swarm. Returns (join step or inf; inf for a plan that breaks the
-        direction constraint and nothing else is left, 1e9) and the distance at the end.
+    def _rollouts(self, rel_pos, rel_heading, speed, rate, set_velocity, rows, headings, speeds):
+        """Fly every plan ``[n, K, H]`` of the envs ``rows`` in the frame of the swarm now, with
+        the swarm turning at its current ``rate``: the set point rides its circle, the commands
+        are relative to the turning swarm. Returns (join step or inf; inf for a plan that
+        breaks the direction constraint and nothing else is left, 1e9) and the distance at
+        the end.
 
         The last plan is rewritten on the fly: PROPORTIONAL's rule along its own rollout.
+        ``set_velocity`` is every env's: what reads it runs on all rows, as ``atan2`` and
+        ``norm`` round a row by its place in the tensor.
         """
         lim = self.limits
         n, k, h = headings.shape
@@ -98,19 +117,20 @@ class Optimal(nn.Module):
         y = rel_pos[:, None, 1].expand(n, k).clone()
         psi = rel_heading[:, None].expand(n, k).clone()
         v = speed[:, None].expand(n, k).clone()
-        rate = rate[:, None].expand(n, k)
-        swarm = torch.zeros_like(x)
-        sp_x, sp_y = torch.zeros_like(x), torch.zeros_like(x)
-        sp_dir = torch.atan2(set_velocity[:, 1], set_velocity[:, 0])[:, None].expand(n, k)
-        sp_speed = set_velocity.norm(dim=-1)[:, None].expand(n, k)
+        # The swarm and the set point move alike under every plan: one column, broadcast.
+        rate = rate[:, None]
+        swarm, sp_x, sp_y = (torch.zeros_like(rate) for _ in range(3))
+        sp_dir = torch.atan2(set_velocity[:, 1], set_velocity[:, 0])[rows, None]
+        sp_speed = set_velocity.norm(dim=-1)[rows, None]
+        everyone = torch.zeros(set_velocity.shape, device=x.device)
         cost = torch.full_like(x, math.inf)
         broke = torch.zeros_like(x, dtype=torch.bool)
         for t in range(h):
-            c, s = torch.cos(swarm[:, -1]), torch.sin(swarm[:, -1])
-            gx, gy = x[:, -1] - sp_x[:, -1], y[:, -1] - sp_y[:, -1]
-            rel = torch.stack((c * gx + s * gy, c * gy - s * gx), -1)  # in the swarm frame
-            ph, pv = proportional_command(rel, set_velocity, lim, self.control)
-            headings[:, -1, t], speeds[:, -1, t] = ph, pv
+            c, s = torch.cos(swarm[:, 0]), torch.sin(swarm[:, 0])
+            gx, gy = x[:, -1] - sp_x[:, 0], y[:, -1] - sp_y[:, 0]
+            everyone[rows] = torch.stack((c * gx + s * gy, c * gy - s * gx), -1)  # swarm frame
+            ph, pv = proportional_command(everyone, set_velocity, lim, self.control)
+            headings[:, -1, t], speeds[:, -1, t] = ph[rows], pv[rows]
             x, y, psi, v, violation = integrate(
                 x, y, psi, v, swarm, rate, headings[..., t], speeds[..., t], lim
             )
