@@ -52,7 +52,10 @@ def main() -> None:
     parser.add_argument("--out", default=str(ROOT / "experiments/results/benchmark_main_job.md"))
     args = parser.parse_args()
     here = subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+        ["git", "describe", "--always", "--dirty=+uncommitted changes"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
     ).stdout.strip()
     with tempfile.TemporaryDirectory() as tmp:
         old = Path(tmp) / "old"
