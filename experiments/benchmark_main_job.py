@@ -41,7 +41,9 @@ def _run(tree: Path, overrides: list[str], run_dir: Path) -> float:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     command = [sys.executable, "-m", "rlctl.cli", "eval", *overrides, f"hydra.run.dir={run_dir}"]
     start = time.perf_counter()
-    subprocess.run(command, cwd=tree, env=env, check=True, capture_output=True)
+    run = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True)
+    if run.returncode != 0:
+        raise SystemExit(f"rlctl eval failed in {tree}:\n{run.stderr[-3000:]}")
     return time.perf_counter() - start
 
 
@@ -51,12 +53,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--out", default=str(ROOT / "experiments/results/benchmark_main_job.md"))
     args = parser.parse_args()
-    here = subprocess.run(
-        ["git", "describe", "--always", "--dirty=+uncommitted changes"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-    ).stdout.strip()
+    git = {"cwd": ROOT, "capture_output": True, "text": True}
+    here = subprocess.run(["git", "rev-parse", "--short", "HEAD"], **git).stdout.strip()
+    if subprocess.run(["git", "status", "--porcelain"], **git).stdout.strip():
+        here += " + uncommitted changes"
     with tempfile.TemporaryDirectory() as tmp:
         old = Path(tmp) / "old"
         subprocess.run(
@@ -68,6 +68,7 @@ def main() -> None:
             rows = _measure(old, Path(tmp), args.repeats)
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(old)], cwd=ROOT)
+            subprocess.run(["git", "worktree", "prune"], cwd=ROOT)
     lines = [
         "# The main job's wall time, two commits side by side",
         "",
@@ -90,7 +91,8 @@ def _measure(old: Path, tmp: Path, repeats: int) -> list[str]:
     for name, overrides in (("defaults", DEFAULT), ("defaults + reference", WITH_REFERENCE)):
         times: dict[str, list[float]] = {"old": [], "new": []}
         for k in range(repeats):
-            for label, tree in (("old", old), ("new", ROOT)):
+            pair = (("old", old), ("new", ROOT))
+            for label, tree in pair if k % 2 == 0 else pair[::-1]:  # neither always first
                 times[label].append(_run(tree, overrides, tmp / f"{name}-{label}-{k}"))
                 print(f"{name} {label}: {times[label][-1]:.1f} s", flush=True)
         same = filecmp.cmp(

@@ -40,11 +40,15 @@ from rlctl.schema.checks import ConfigError
 
 
 def _user_error(err: BaseException) -> bool:
-    """A bad value, key or file: the user's to fix, reported in one line (exit status 2)."""
-    # imported on an error only: the policy files' module loads torch
-    from rlctl.policies.files import ArtifactError
+    """A bad value, key or file: the user's to fix, reported in one line (exit status 2).
 
-    return isinstance(err, ConfigError | ArtifactError | HydraException | OmegaConfBaseException)
+    ``ArtifactError`` is looked up only where its module (torch) is loaded already: had it
+    not been, nothing could have raised one, and a typo is reported without torch.
+    """
+    if isinstance(err, ConfigError | HydraException | OmegaConfBaseException):
+        return True
+    files = sys.modules.get("rlctl.policies.files")
+    return files is not None and isinstance(err, files.ArtifactError)
 
 
 def _one_line(err: BaseException) -> str:

@@ -3,6 +3,7 @@
 import json
 import os
 import subprocess
+import sys
 
 import pytest
 from hydra.errors import ConfigCompositionException
@@ -195,6 +196,29 @@ def test_rlctl_help_has_a_line_per_command(capsys):
     with pytest.raises(SystemExit) as exit_:
         main([])  # no command: the same list, on stderr, exit 2
     assert exit_.value.code == 2 and "export-c" in capsys.readouterr().err
+
+
+START_WITHOUT_TORCH = """
+import sys
+from rlctl.cli import main
+main(["--help"])
+try:
+    main(["eval", "env.num_envs=64"])  # a renamed key: a user error, reported in one line
+except SystemExit as exit_:
+    assert exit_.code == 2, exit_.code
+print("torch loaded:", "torch" in sys.modules)
+"""
+
+
+def test_the_usage_and_a_typo_are_answered_without_loading_torch():
+    """The commands' stacks (torch, TorchRL, rerun, Ray) take seconds to import: the usage
+    and a user's error that needs none of them do not wait for them."""
+    run = subprocess.run(
+        [sys.executable, "-c", START_WITHOUT_TORCH], capture_output=True, text=True, cwd=ROOT
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "env.num_envs was renamed" in run.stderr
+    assert "torch loaded: False" in run.stdout
 
 
 def test_a_swarm_turn_a_drone_at_v_max_cannot_follow_is_rejected():

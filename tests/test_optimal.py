@@ -58,7 +58,8 @@ def test_planning_only_the_flying_episodes_changes_no_bit_of_theirs():
     rel_pos = torch.randn(n, 2, generator=gen) * 4000
     rel_heading = torch.rand(n, generator=gen) - 0.5
     speed = 70 + 130 * torch.rand(n, generator=gen)
-    set_velocity = torch.stack((140 + 20 * torch.rand(n, generator=gen), 20 * torch.rand(n)), -1)
+    along, across = 140 + 20 * torch.rand(n, generator=gen), 20 * torch.rand(n, generator=gen)
+    set_velocity = torch.stack((along, across), -1)
     set_velocity = set_velocity.t().contiguous().t()  # column-major, as the env's
     rate, episode = 0.02 * torch.randn(n, generator=gen), torch.arange(n)
     none_done, done = torch.zeros(n, 1, dtype=torch.bool), torch.zeros(n, 1, dtype=torch.bool)

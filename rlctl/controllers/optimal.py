@@ -14,8 +14,10 @@ never chosen over one that does not (predicting the swarm straight, the 89.5 deg
 broke it in tight turns).
 
 Only the episodes still flying (``done`` false) are planned; a finished one is sent along
-the swarm at the swarm's speed. The MPC is the costliest controller of ``rlctl eval``, and
-half of a batch's rows have finished, on average over its steps, at the default settings.
+the swarm at the swarm's speed. (Without auto-reset ``done`` is not sticky: an ended
+episode that drifts out of its end test is planned again, from its last plan; it counts
+for nothing.) The MPC is the costliest controller of ``rlctl eval``, and half of a
+batch's rows have finished, on average over its steps, at the default settings.
 """
 
 from __future__ import annotations
@@ -78,7 +80,8 @@ class Optimal(nn.Module):
         n, lim = rel_pos.shape[0], self.limits
         if self.previous is None or self.previous[0].shape[0] != n:
             shape, dev = (n, self.spec.horizon), rel_pos.device
-            self.previous = (torch.zeros(shape, device=dev), torch.zeros(shape, device=dev))
+            blank = torch.zeros(shape, dtype=torch.float32, device=dev)  # as ``_plans`` draws
+            self.previous = (blank, blank.clone())
             self.planned = torch.zeros(n, dtype=torch.bool, device=dev)
         rows = (~done.reshape(n)).nonzero().squeeze(1)
         headings, speeds = self._plans(step_keys(self.seed, episode[rows], step_count[rows]))
@@ -96,9 +99,9 @@ class Optimal(nn.Module):
         for previous, plan in zip(self.previous, (headings, speeds), strict=True):
             previous[rows] = plan[picked]
         self.planned[rows] = True
-        heading = torch.zeros(n, device=rel_pos.device).index_put((rows,), headings[picked][:, 0])
-        cmd_speed = torch.full((n,), lim.swarm_speed, device=rel_pos.device)
-        return normalize_command(heading, cmd_speed.index_put((rows,), speeds[picked][:, 0]), lim)
+        heading = headings.new_zeros(n).index_put((rows,), headings[picked][:, 0])
+        cmd_speed = speeds.new_full((n,), lim.swarm_speed).index_put((rows,), speeds[picked][:, 0])
+        return normalize_command(heading, cmd_speed, lim)
 
     def _rollouts(self, rel_pos, rel_heading, speed, rate, set_velocity, rows, headings, speeds):
         """Fly every plan ``[n, K, H]`` of the envs ``rows`` in the frame of the swarm now, with
@@ -122,7 +125,7 @@ class Optimal(nn.Module):
         swarm, sp_x, sp_y = (torch.zeros_like(rate) for _ in range(3))
         sp_dir = torch.atan2(set_velocity[:, 1], set_velocity[:, 0])[rows, None]
         sp_speed = set_velocity.norm(dim=-1)[rows, None]
-        everyone = torch.zeros(set_velocity.shape, device=x.device)
+        everyone = set_velocity.new_zeros(set_velocity.shape)  # contiguous, as a stack is
         cost = torch.full_like(x, math.inf)
         broke = torch.zeros_like(x, dtype=torch.bool)
         for t in range(h):
