@@ -26,12 +26,7 @@ import torch  # noqa: E402
 
 from rlctl.evaluate.runner import eval_workers, evaluate  # noqa: E402
 from rlctl.output.atomic import atomic_write_text  # noqa: E402
-from tests.conftest import eval_config  # noqa: E402
-
-
-def _comparable(rows: list[dict]) -> list[dict]:
-    """NaN as None, so that equal rows compare equal."""
-    return [{k: None if v != v else v for k, v in r.items()} for r in rows]
+from tests.conftest import comparable_rows, eval_config  # noqa: E402
 
 
 def pair_by_pair() -> list[dict]:
@@ -59,7 +54,7 @@ def main() -> None:
     seconds, results = {}, {}
     for name, run in runs.items():
         start = time.perf_counter()
-        results[name] = _comparable(run())
+        results[name] = comparable_rows(run())
         seconds[name] = time.perf_counter() - start
         print(f"{name}: {seconds[name]:.1f} s", flush=True)
     first = next(iter(results.values()))

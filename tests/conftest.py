@@ -82,3 +82,8 @@ def blueprint_queries(rrd) -> list[list[str]]:
                 if name.endswith(":query"):
                     queries += batch.column(name).to_pylist()
     return queries
+
+
+def comparable_rows(rows: list[dict]) -> list[dict]:
+    """Metric rows with NaN as None, so that equal rows compare equal."""
+    return [{k: None if v != v else v for k, v in r.items()} for r in rows]

@@ -9,7 +9,7 @@ from rlctl.evaluate.runner import evaluate
 from rlctl.evaluate.workers import forked_map
 from rlctl.sim.random import EpisodeStream, episode_keys, integers, uniform
 
-from .conftest import eval_config
+from .conftest import comparable_rows, eval_config
 
 
 def test_draws_are_uniform_and_independent():
@@ -45,12 +45,7 @@ def test_episodes_do_not_depend_on_the_batch_size():
     small, _ = evaluate(eval_config(*base, "batch_size=4"))
     whole, _ = evaluate(eval_config(*base, "batch_size=9"))
     assert [r["episode"] for r in small] == [r["episode"] for r in whole]
-    assert _comparable(small) == _comparable(whole)
-
-
-def _comparable(rows):
-    """NaN as None, so that equal rows compare equal."""
-    return [{k: None if v != v else v for k, v in r.items()} for r in rows]
+    assert comparable_rows(small) == comparable_rows(whole)
 
 
 def test_a_controller_flown_beside_others_flies_as_alone(monkeypatch):
@@ -76,7 +71,7 @@ def test_a_controller_flown_beside_others_flies_as_alone(monkeypatch):
         for controller in together:
             alone_rows, alone = evaluate(eval_config(*base, f"controllers=[{controller}]"))
             mine = [r for r in rows if r["controller"] == controller]
-            assert _comparable(mine) == _comparable(alone_rows), controller
+            assert comparable_rows(mine) == comparable_rows(alone_rows), controller
             for scenario in ("catch_up", "turning"):
                 side, solo = recorded[(scenario, controller)], alone[(scenario, controller)]
                 assert torch.equal(side.lengths, solo.lengths)

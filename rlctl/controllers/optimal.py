@@ -78,17 +78,18 @@ class Optimal(nn.Module):
         not depend on the other rows, so planning only the flying ones changes no bit of theirs.
         """
         n, lim = rel_pos.shape[0], self.limits
-        if self.previous is None or self.previous[0].shape[0] != n:
-            shape, dev = (n, self.spec.horizon), rel_pos.device
-            blank = torch.zeros(shape, dtype=torch.float32, device=dev)  # as ``_plans`` draws
-            self.previous = (blank, blank.clone())
-            self.planned = torch.zeros(n, dtype=torch.bool, device=dev)
+        if self.previous is not None and self.previous[0].shape[0] != n:
+            self.previous = None
         rows = (~done.reshape(n)).nonzero().squeeze(1)
         headings, speeds = self._plans(step_keys(self.seed, episode[rows], step_count[rows]))
-        seeded = self.planned[rows]  # the previous best plan, shifted by a step
-        for plan, previous in zip((headings, speeds), self.previous, strict=True):
-            shifted = torch.cat((previous[rows, 1:], previous[rows, -1:]), dim=1)
-            plan[:, 0] = torch.where(seeded[:, None], shifted, plan[:, 0])
+        if self.previous is None:
+            self.previous = (
+                headings.new_zeros(n, self.spec.horizon),
+                speeds.new_zeros(n, self.spec.horizon),
+            )
+        else:  # the previous best plan, shifted by a step
+            for plan, previous in zip((headings, speeds), self.previous, strict=True):
+                plan[:, 0] = torch.cat((previous[rows, 1:], previous[rows, -1:]), dim=1)
         h = headings.shape[2]
         inputs = (rel_pos[rows], rel_heading[rows], speed[rows], swarm_rate[rows])
         cost, end_gap = self._rollouts(*inputs, set_velocity, rows, headings, speeds)
@@ -98,7 +99,6 @@ class Optimal(nn.Module):
         picked = torch.arange(len(rows), device=rel_pos.device), best
         for previous, plan in zip(self.previous, (headings, speeds), strict=True):
             previous[rows] = plan[picked]
-        self.planned[rows] = True
         heading = headings.new_zeros(n).index_put((rows,), headings[picked][:, 0])
         cmd_speed = speeds.new_full((n,), lim.swarm_speed).index_put((rows,), speeds[picked][:, 0])
         return normalize_command(heading, cmd_speed, lim)

@@ -34,6 +34,8 @@ TRACE_KEYS = [
     "turn_rate",
 ]
 """What a recorded episode keeps of the state at each step (besides the controller's flags)."""
+FRAME_KEYS = TRACE_KEYS + SAFEGUARD_FLAGS + ["zone"]
+"""What a recorded episode keeps of a controller's output at each step, where it has it."""
 
 
 @dataclass
@@ -64,18 +66,19 @@ class Lane:
     def act(self, td, active: torch.Tensor):
         """The controller's output for its block ``td``; counts and records the step."""
         out = self.policy(td)
-        if len(self.idx):
-            keys = TRACE_KEYS + SAFEGUARD_FLAGS + ["zone"]
-            self.frames.append({k: out[k][self.idx].clone() for k in keys if k in out})
+        if len(self.idx):  # indexing with a tensor copies
+            self.frames.append({k: out[k][self.idx] for k in FRAME_KEYS if k in out})
         self.attribution.update(active, out)
         return out
 
-    def stepped(self, next_td, zigzag: torch.Tensor, flying: bool) -> None:
-        """After the env step: the zigzags that ended, and the final row once none of the
-        block's episodes is ``flying`` any more."""
-        self.zigzags.append(zigzag[self.idx])
+    def stepped(self, next_td, block: slice, zigzag: torch.Tensor, flying: bool) -> None:
+        """After the env step (``next_td``, ``zigzag``: the whole batch's; the lane's rows are
+        ``block``): the zigzags that ended, and the final row once none of the block's
+        episodes is ``flying`` any more."""
+        if len(self.idx):
+            self.zigzags.append(zigzag[block][self.idx])
         if not flying:
-            self.last = {k: next_td[k][self.idx] for k in TRACE_KEYS}
+            self.last = {k: next_td[k][block][self.idx] for k in TRACE_KEYS}
 
     def traces(self) -> dict[str, torch.Tensor]:
         """Row t = the state at step t and what the controller wrote there; the final row
@@ -89,23 +92,13 @@ class Lane:
         return traces
 
 
-@torch.no_grad()
 def run_episodes(
-    env,
-    policy,
-    *,
-    zigzag_threshold: float,
-    record: int | torch.Tensor = 0,
-    zone_is_rl=None,
-    time_bound=None,
+    env, policy, *, zigzag_threshold: float, record: int | torch.Tensor = 0
 ) -> EpisodeBatch:
     """Run every episode of the batched ``env`` to its end under one controller (no
     auto-reset); see ``fly_side_by_side``."""
-    lane = Lane(policy, record, zone_is_rl)
-    batches = fly_side_by_side(
-        env, [lane], zigzag_threshold=zigzag_threshold, time_bound=time_bound
-    )
-    return batches[0]
+    lane = Lane(policy, record)
+    return fly_side_by_side(env, [lane], zigzag_threshold=zigzag_threshold)[0]
 
 
 @torch.no_grad()
@@ -152,7 +145,7 @@ def fly_side_by_side(
         flying = tracker.active.view(len(lanes), m).any(1).tolist()  # one host sync
         for lane, block, still in zip(lanes, blocks, flying, strict=True):
             if lane.last is None:
-                lane.stepped(td["next"][block], zigzag[block], still)
+                lane.stepped(td["next"], block, zigzag, still)
         if not any(flying):
             break
         td = td["next"]

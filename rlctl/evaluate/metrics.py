@@ -79,12 +79,8 @@ class EpisodeTracker:
         self.active = a & ~next_td["done"].squeeze(-1)
         return zigzag
 
-    @property
-    def all_done(self) -> bool:
-        return not bool(self.active.any())
-
     def results(self) -> dict[str, torch.Tensor]:
-        """Per-episode metrics ``[N]`` by ``METRIC_COLUMNS``; final once ``all_done``.
+        """Per-episode metrics ``[N]`` by ``METRIC_COLUMNS``; final once no episode is active.
 
         ``approach_speed`` is (initial - final distance) / duration (m/s); ``time_to_join`` (s) is
         NaN for an episode that did not join.

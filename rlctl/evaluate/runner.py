@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import zlib
 from collections.abc import Callable
 from contextlib import closing
@@ -14,7 +15,7 @@ from rlctl.evaluate.batch import EpisodeBatch
 from rlctl.evaluate.flight import Lane, fly_side_by_side
 from rlctl.evaluate.metrics import METRIC_COLUMNS
 from rlctl.evaluate.reference import best_of
-from rlctl.evaluate.workers import default_workers, forked_map, may_fork
+from rlctl.evaluate.workers import forked_map, may_fork
 from rlctl.output.progress import progress
 from rlctl.policies.registry import (
     REFERENCE,
@@ -87,7 +88,7 @@ def eval_workers(cfg: EvalConfig, overrides: dict) -> int:
     live trainer's policy (overrides) and on a GPU."""
     if overrides or resolve_device(cfg.device).type != "cpu" or not may_fork():
         return 1
-    return min(cfg.workers or default_workers(len(cfg.scenarios)), len(cfg.scenarios))
+    return min(cfg.workers or len(os.sched_getaffinity(0)), len(cfg.scenarios))
 
 
 def fly_scenario(fly: _Flights, scenario_name: str) -> tuple[list[dict], dict]:

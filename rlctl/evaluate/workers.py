@@ -12,7 +12,6 @@ which reaches the whole process group, stops the workers' tasks as it stops ours
 from __future__ import annotations
 
 import multiprocessing
-import os
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -23,11 +22,6 @@ from rlctl.output.progress import sweep_job_tag
 
 _TASK: Callable | None = None
 """The function the forked workers call: set just before the fork, inherited by them."""
-
-
-def default_workers(items: int) -> int:
-    """One worker per CPU core this process may use, at most one per item."""
-    return max(1, min(items, len(os.sched_getaffinity(0))))
 
 
 def may_fork() -> bool:
