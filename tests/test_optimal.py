@@ -2,10 +2,12 @@
 bounds, and joining by the scenario's own test (distance and speed tolerance)."""
 
 import math
+from dataclasses import replace
 
 import pytest
 import torch
 
+from rlctl.controllers.baselines import step_keys
 from rlctl.controllers.optimal import Optimal
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
@@ -54,7 +56,8 @@ def test_planning_only_the_flying_episodes_changes_no_bit_of_theirs():
     plan seeds the next step), is bit for bit what it is when every row is planned."""
     lim, n, gen = FlightLimits(), 61, torch.Generator().manual_seed(3)
     spec = OptimalSpec(candidates=12, horizon=6)  # 12: rows that do not fill a vector
-    every, flying_only = (Optimal(lim, ControlSpec(), ScenarioSpec(), spec) for _ in range(2))
+    tight = ScenarioSpec(end_distance=5.0)  # rows near it planned exactly, the rest coarsely
+    every, flying_only = (Optimal(lim, ControlSpec(), tight, spec) for _ in range(2))
     rel_pos = torch.randn(n, 2, generator=gen) * 4000
     rel_heading = torch.rand(n, generator=gen) - 0.5
     speed = 70 + 130 * torch.rand(n, generator=gen)
@@ -78,7 +81,38 @@ def test_planning_only_the_flying_episodes_changes_no_bit_of_theirs():
     # distances of every plan, to the bit.
     rows, plans = (~done.squeeze(1)).nonzero().squeeze(1), torch.rand(n, 12, 6, generator=gen)
     state = (rel_pos, rel_heading, speed, rate)
-    _, want = every._rollouts(*state, set_velocity, torch.arange(n), plans - 0.5, 100 + plans)
+    every_row = torch.arange(n)
+    _, want = every._rollouts(*state, set_velocity, every_row, plans - 0.5, 100 + plans, lim)
     flown = [t[rows] for t in state]
-    _, got = every._rollouts(*flown, set_velocity, rows, plans[rows] - 0.5, 100 + plans[rows])
+    _, got = every._rollouts(*flown, set_velocity, rows, plans[rows] - 0.5, 100 + plans[rows], lim)
     assert torch.equal(got, want[rows])
+
+
+def test_a_far_episode_cannot_join_within_the_horizon_and_only_it_is_planned_coarsely():
+    """The episodes planned with the coarse model are those no plan can join within the
+    horizon, even by the exact dynamics; every other episode gets, bit for bit, the command
+    of an MPC that plans all of them exactly."""
+    lim, n, gen = FlightLimits(), 200, torch.Generator().manual_seed(5)
+    scenario, spec = ScenarioSpec(end_distance=5.0), OptimalSpec(candidates=12, horizon=6)
+    exact = Optimal(lim, ControlSpec(), scenario, replace(spec, coarse_substeps=lim.substeps))
+    coarse = Optimal(lim, ControlSpec(), scenario, spec)
+    rel_pos = torch.randn(n, 2, generator=gen) * 2500
+    rel_heading = torch.rand(n, generator=gen) - 0.5
+    speed = 70 + 130 * torch.rand(n, generator=gen)
+    set_velocity = torch.stack((140 + 20 * torch.rand(n, generator=gen), torch.zeros(n)), -1)
+    rate, episode = torch.zeros(n), torch.arange(n)
+    count = torch.zeros(n, 1, dtype=torch.long)
+    state = (rel_pos, rel_heading, speed, set_velocity, rate, episode, count)
+    want = exact(*state, torch.zeros(n, 1, dtype=torch.bool))
+    got = coarse(*state, torch.zeros(n, 1, dtype=torch.bool))
+    reach = scenario.end_distance + spec.horizon * lim.dt * (lim.v_max + set_velocity[:, 0])
+    near = rel_pos.norm(dim=-1) <= reach
+    assert 10 < int(near.sum()) < n - 10
+    assert torch.equal(got[near], want[near])
+    assert not torch.equal(got[~near], want[~near])  # the coarse model is in use
+    # Fly every far episode's candidate plans exactly: none joins within the horizon.
+    far = (~near).nonzero().squeeze(1)
+    headings, speeds = exact._plans(step_keys(0, episode[far], count[far]))
+    flown = [t[far] for t in (rel_pos, rel_heading, speed, rate)]
+    cost, _ = exact._rollouts(*flown, set_velocity, far, headings, speeds, lim)
+    assert cost.isinf().all()

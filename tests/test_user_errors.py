@@ -126,6 +126,7 @@ CASES = [
     (["eval", "scenarios=[close_up]", "scenario.close_up.end_distance=1400"], "lies beyond it"),
     (["eval", "optimal.candidates=1"], "optimal.candidates=1 is invalid: allowed >= 2"),
     (["eval", "optimal.max_heading=95"], "optimal.max_heading=95.0 is invalid"),
+    (["eval", "optimal.coarse_substeps=0"], "optimal.coarse_substeps=0 is invalid: allowed >= 1"),
     (["eval", "record.episodes=-1"], "record.episodes=-1 is invalid"),
     (
         ["eval", "record.video=true", "record.episodes=0"],

@@ -3,15 +3,20 @@
 Not a flight controller: it knows the swarm's current turn rate and flies the best of its
 sampled plans. At every control step it
 rolls out, for every env at once, ``candidates`` command plans over ``horizon`` steps with
-``physics.integrate`` (the simulator's own sub-stepped dynamics, limits and all), keeps the
+``physics.integrate`` (the simulator's own dynamics, limits and all), keeps the
 plan that joins soonest (or, if none joins within the horizon, ends closest in time-to-go
 units), and flies its first command. Plans are two constant (heading, speed) segments with
 compliant headings (|heading| <= 90 deg), plus PROPORTIONAL's own rollout and the previous
-best plan shifted by a step (so it is never worse than either over its horizon). The swarm is
+best plan shifted by a step (never worse than either over its horizon, in its model). The swarm is
 predicted turning at its current rate (``swarm_rate``, the plan segment in force): exact
 until the segment ends; a plan that breaks the direction constraint in its rollout is
 never chosen over one that does not (predicting the swarm straight, the 89.5 deg plans
 broke it in tight turns).
+
+The rollouts integrate with ``optimal.coarse_substeps`` (1) sub-steps per control step
+instead of the env's 5 wherever that precision cannot decide a join (``_plan_costs``): a
+fifth of the dynamics' tensor ops, which the MPC's cost is bound by (each op's fixed cost,
+not its arithmetic). The plans chosen are still flown by the env's exact dynamics.
 
 Only the episodes still flying (``done`` false) are planned; a finished one is sent along
 the swarm at the swarm's speed. (Without auto-reset ``done`` is not sticky: an ended
@@ -23,6 +28,7 @@ batch's rows have finished, on average over its steps, at the default settings.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import torch
 from torch import nn
@@ -52,6 +58,11 @@ class Optimal(nn.Module):
         tolerance = scenario.speed_tolerance
         self.speed_error = math.inf if tolerance is None else tolerance * limits.swarm_speed
         self.seed = seed
+        coarse = min(self.spec.coarse_substeps, limits.substeps)
+        self.coarse_model = replace(limits, substeps=coarse)
+        # A join test wider than a control step's travel does not see where in the step the
+        # drone is; a tighter one (close_up's 5 m) needs the exact path near the set point.
+        self.tight = scenario.end_distance < limits.v_max * limits.dt
         self.previous: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def _plans(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -91,8 +102,9 @@ class Optimal(nn.Module):
             for plan, previous in zip((headings, speeds), self.previous, strict=True):
                 plan[:, 0] = torch.cat((previous[rows, 1:], previous[rows, -1:]), dim=1)
         h = headings.shape[2]
-        inputs = (rel_pos[rows], rel_heading[rows], speed[rows], swarm_rate[rows])
-        cost, end_gap = self._rollouts(*inputs, set_velocity, rows, headings, speeds)
+        cost, end_gap = self._plan_costs(
+            rel_pos, rel_heading, speed, set_velocity, swarm_rate, rows, headings, speeds
+        )
         to_go = h + end_gap / math.hypot(lim.swarm_speed, lim.v_max)  # lower bound
         cost = torch.where(cost.isinf(), to_go, cost)
         best = cost.argmin(dim=1)
@@ -103,7 +115,33 @@ class Optimal(nn.Module):
         cmd_speed = speeds.new_full((n,), lim.swarm_speed).index_put((rows,), speeds[picked][:, 0])
         return normalize_command(heading, cmd_speed, lim)
 
-    def _rollouts(self, rel_pos, rel_heading, speed, rate, set_velocity, rows, headings, speeds):
+    def _plan_costs(self, rel_pos, rel_heading, speed, set_velocity, rate, rows, headings, speeds):
+        """``_rollouts`` of the envs ``rows``, with ``coarse_substeps`` sub-steps except near
+        the set point on a tight join test (``self.tight``), where the env's own dynamics
+        decide the join. Near: within the horizon's reach (the gap closes at most at v_max
+        plus the set point's speed); a farther env cannot join within the horizon, so its
+        plans are ranked by their end gap alone, which the coarse model barely moves."""
+        lim, h = self.limits, headings.shape[2]
+        near = torch.zeros_like(rows, dtype=torch.bool)
+        if self.tight:
+            sp_speed = set_velocity.norm(dim=-1)[rows]  # on all rows: norm rounds by place
+            reach = self.end_distance + h * lim.dt * (lim.v_max + sp_speed)
+            near = torch.hypot(rel_pos[rows, 0], rel_pos[rows, 1]) <= reach
+        cost, end_gap = torch.empty_like(headings[:, :, 0]), torch.empty_like(headings[:, :, 0])
+        for part, model in ((near, lim), (~near, self.coarse_model)):
+            sub = part.nonzero().squeeze(1)
+            if len(sub) == 0:
+                continue
+            env = rows[sub]
+            plans = headings[sub], speeds[sub]  # copies: PROPORTIONAL's plan written back
+            state = rel_pos[env], rel_heading[env], speed[env], rate[env]
+            cost[sub], end_gap[sub] = self._rollouts(*state, set_velocity, env, *plans, model)
+            headings[sub], speeds[sub] = plans
+        return cost, end_gap
+
+    def _rollouts(
+        self, rel_pos, rel_heading, speed, rate, set_velocity, rows, headings, speeds, model
+    ):
         """Fly every plan ``[n, K, H]`` of the envs ``rows`` in the frame of the swarm now, with
         the swarm turning at its current ``rate``: the set point rides its circle, the commands
         are relative to the turning swarm. Returns (join step or inf; inf for a plan that
@@ -112,7 +150,8 @@ class Optimal(nn.Module):
 
         The last plan is rewritten on the fly: PROPORTIONAL's rule along its own rollout.
         ``set_velocity`` is every env's: what reads it runs on all rows, as ``atan2`` and
-        ``norm`` round a row by its place in the tensor.
+        ``norm`` round a row by its place in the tensor. ``model``: the limits the plans are
+        integrated with (``_plan_costs``).
         """
         lim = self.limits
         n, k, h = headings.shape
@@ -120,30 +159,40 @@ class Optimal(nn.Module):
         y = rel_pos[:, None, 1].expand(n, k).clone()
         psi = rel_heading[:, None].expand(n, k).clone()
         v = speed[:, None].expand(n, k).clone()
-        # The swarm and the set point move alike under every plan: one column, broadcast.
+        # The swarm and the set point move alike under every plan, on exact arcs from now:
+        # one column per step [n, h + 1], all computed at once.
         rate = rate[:, None]
-        swarm, sp_x, sp_y = (torch.zeros_like(rate) for _ in range(3))
+        times = torch.arange(h + 1, dtype=x.dtype, device=x.device) * lim.dt
+        swarm = rate * times
         sp_dir = torch.atan2(set_velocity[:, 1], set_velocity[:, 0])[rows, None]
         sp_speed = set_velocity.norm(dim=-1)[rows, None]
+        sp_x, sp_y, _ = advance_swarm(
+            *(torch.zeros_like(swarm),) * 2, sp_dir, rate, sp_speed, times
+        )
+        cos, sin = torch.cos(swarm).unbind(1), torch.sin(swarm).unbind(1)
+        swarm, sp_x, sp_y = (a[:, :, None].unbind(1) for a in (swarm, sp_x, sp_y))
         everyone = set_velocity.new_zeros(set_velocity.shape)  # contiguous, as a stack is
-        cost = torch.full_like(x, math.inf)
-        broke = torch.zeros_like(x, dtype=torch.bool)
-        for t in range(h):
-            c, s = torch.cos(swarm[:, 0]), torch.sin(swarm[:, 0])
-            gx, gy = x[:, -1] - sp_x[:, 0], y[:, -1] - sp_y[:, 0]
+        joins, breaks = (torch.empty(h, n, k, dtype=torch.bool, device=x.device) for _ in "jb")
+        for t, (heading, cmd_speed) in enumerate(
+            zip(headings.unbind(2), speeds.unbind(2), strict=True)
+        ):
+            gx, gy = x[:, -1] - sp_x[t][:, 0], y[:, -1] - sp_y[t][:, 0]
+            c, s = cos[t], sin[t]
             everyone[rows] = torch.stack((c * gx + s * gy, c * gy - s * gx), -1)  # swarm frame
             ph, pv = proportional_command(everyone, set_velocity, lim, self.control)
-            headings[:, -1, t], speeds[:, -1, t] = ph[rows], pv[rows]
-            x, y, psi, v, violation = integrate(
-                x, y, psi, v, swarm, rate, headings[..., t], speeds[..., t], lim
+            heading[:, -1], cmd_speed[:, -1] = ph[rows], pv[rows]
+            x, y, psi, v, breaks[t] = integrate(
+                x, y, psi, v, swarm[t], rate, heading, cmd_speed, model
             )
-            sp_x, sp_y, sp_dir = advance_swarm(sp_x, sp_y, sp_dir, rate, sp_speed, lim.dt)
-            swarm = swarm + rate * lim.dt
-            broke |= violation
-            rel = psi - swarm  # the env's join test: distance and speed error
-            speed_error = torch.hypot(v * torch.cos(rel) - lim.swarm_speed, v * torch.sin(rel))
-            joined = (torch.hypot(x - sp_x, y - sp_y) < self.end_distance) & ~broke
-            joined &= speed_error < self.speed_error
-            cost = torch.where(joined & cost.isinf(), float(t + 1), cost)
-        gap = torch.where(broke, 1e9, torch.hypot(x - sp_x, y - sp_y))
+            distance = torch.hypot(x - sp_x[t + 1], y - sp_y[t + 1])
+            torch.lt(distance, self.end_distance, out=joins[t])  # the env's join test
+            if self.speed_error < math.inf:
+                rel = psi - swarm[t + 1]
+                error = torch.hypot(v * torch.cos(rel) - lim.swarm_speed, v * torch.sin(rel))
+                joins[t] &= error < self.speed_error
+        # A join counts only before the plan first breaks the constraint.
+        step = torch.arange(1, h + 1, device=x.device)[:, None, None]
+        first_join, first_break = (torch.where(a, step, h + 1).amin(0) for a in (joins, breaks))
+        cost = torch.where(first_join < first_break, first_join.to(x.dtype), math.inf)
+        gap = torch.where(first_break <= h, 1e9, distance)
         return cost, gap

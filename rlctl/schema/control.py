@@ -70,6 +70,13 @@ class OptimalSpec:
     vs 105.8 m/s) and ties elsewhere (spawn_ahead 128.8 both), at half the cost."""
     max_heading: float = 89.5
     """Largest |heading| relative to the swarm a plan may command (deg)."""
+    coarse_substeps: int = 1
+    """Sub-steps of the rollout model wherever its precision cannot decide a join: every
+    episode of a scenario whose join distance exceeds a control step's travel
+    (v_max * dt), and, on a tighter one (close_up's 5 m), the episodes too far from their
+    set point to join within the horizon; the env's own count elsewhere. 1: a fifth of the
+    dynamics' ops, about half the MPC's cost, and the reference's means moved by at most
+    0.2 m/s (docs/methods.md); the env's count plans exactly, as before."""
 
 
 def validate_control(control: ControlSpec) -> None:
@@ -101,10 +108,13 @@ def validate_safeguards(spec: SafeguardSpec) -> None:
 
 
 def validate_optimal(optimal: OptimalSpec) -> None:
-    """At least 2 candidates and 2 horizon steps; ``max_heading`` in (0, 90] degrees."""
+    """At least 2 candidates and 2 horizon steps, a sub-step, ``max_heading`` in (0, 90] deg."""
     for key in ("candidates", "horizon"):
         value = getattr(optimal, key)
         require(value >= 2, f"optimal.{key}", value, ">= 2")
+    require(
+        optimal.coarse_substeps >= 1, "optimal.coarse_substeps", optimal.coarse_substeps, ">= 1"
+    )
     require(
         0 < optimal.max_heading <= 90,
         "optimal.max_heading",

@@ -144,8 +144,8 @@ def advance_swarm(
     y: torch.Tensor,
     heading: torch.Tensor,
     rate: torch.Tensor,
-    speed: float,
-    dt: float,
+    speed: float | torch.Tensor,
+    dt: float | torch.Tensor,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Exact motion along an arc of constant turn ``rate`` for ``dt`` seconds: (x, y, heading)."""
     # chord = speed * dt * sinc(rate dt / 2) along the mean heading: exact and safe at rate=0.
