@@ -2,13 +2,11 @@
 bounds, and joining by the scenario's own test (distance and speed tolerance)."""
 
 import math
-from dataclasses import replace
 
 import pytest
 import torch
 
-from rlctl.controllers.baselines import step_keys
-from rlctl.controllers.optimal import Optimal
+from rlctl.controllers.optimal import Optimal, join_steps
 from rlctl.evaluate.report import summarize
 from rlctl.evaluate.runner import evaluate
 from rlctl.schema.control import ControlSpec, OptimalSpec
@@ -51,13 +49,14 @@ def test_optimal_respects_and_approaches_the_analytic_bounds():
     assert train["compliant"] and train["success_rate"] == 1.0
 
 
-def test_planning_only_the_flying_episodes_changes_no_bit_of_theirs():
+@pytest.mark.parametrize("end_distance", [5.0, 1500.0])  # the exact and the coarse model
+def test_planning_only_the_flying_episodes_changes_no_bit_of_theirs(end_distance):
     """A finished row is not planned; every flying row's command, step after step (the best
     plan seeds the next step), is bit for bit what it is when every row is planned."""
     lim, n, gen = FlightLimits(), 61, torch.Generator().manual_seed(3)
     spec = OptimalSpec(candidates=12, horizon=6)  # 12: rows that do not fill a vector
-    tight = ScenarioSpec(end_distance=5.0)  # rows near it planned exactly, the rest coarsely
-    every, flying_only = (Optimal(lim, ControlSpec(), tight, spec) for _ in range(2))
+    scenario = ScenarioSpec(end_distance=end_distance)
+    every, flying_only = (Optimal(lim, ControlSpec(), scenario, spec) for _ in range(2))
     rel_pos = torch.randn(n, 2, generator=gen) * 4000
     rel_heading = torch.rand(n, generator=gen) - 0.5
     speed = 70 + 130 * torch.rand(n, generator=gen)
@@ -81,38 +80,40 @@ def test_planning_only_the_flying_episodes_changes_no_bit_of_theirs():
     # distances of every plan, to the bit.
     rows, plans = (~done.squeeze(1)).nonzero().squeeze(1), torch.rand(n, 12, 6, generator=gen)
     state = (rel_pos, rel_heading, speed, rate)
-    every_row = torch.arange(n)
-    _, want = every._rollouts(*state, set_velocity, every_row, plans - 0.5, 100 + plans, lim)
+    _, want = every._rollouts(*state, set_velocity, torch.arange(n), plans - 0.5, 100 + plans)
     flown = [t[rows] for t in state]
-    _, got = every._rollouts(*flown, set_velocity, rows, plans[rows] - 0.5, 100 + plans[rows], lim)
+    _, got = every._rollouts(*flown, set_velocity, rows, plans[rows] - 0.5, 100 + plans[rows])
     assert torch.equal(got, want[rows])
 
 
-def test_a_far_episode_cannot_join_within_the_horizon_and_only_it_is_planned_coarsely():
-    """The episodes planned with the coarse model are those no plan can join within the
-    horizon, even by the exact dynamics; every other episode gets, bit for bit, the command
-    of an MPC that plans all of them exactly."""
-    lim, n, gen = FlightLimits(), 200, torch.Generator().manual_seed(5)
-    scenario, spec = ScenarioSpec(end_distance=5.0), OptimalSpec(candidates=12, horizon=6)
-    exact = Optimal(lim, ControlSpec(), scenario, replace(spec, coarse_substeps=lim.substeps))
-    coarse = Optimal(lim, ControlSpec(), scenario, spec)
-    rel_pos = torch.randn(n, 2, generator=gen) * 2500
-    rel_heading = torch.rand(n, generator=gen) - 0.5
-    speed = 70 + 130 * torch.rand(n, generator=gen)
+def test_only_a_join_distance_wider_than_a_step_of_travel_is_planned_coarsely():
+    """close_up's 5 m joins are planned with the env's own sub-steps whatever
+    ``coarse_substeps`` says; a 1500 m join test with ``coarse_substeps`` (at most the
+    env's): the end distances of the same plans tell which model flew them."""
+    lim, n, gen = FlightLimits(), 40, torch.Generator().manual_seed(5)
+    state = (torch.randn(n, 2, generator=gen) * 1000, torch.rand(n, generator=gen) - 0.5)
+    state += (70 + 130 * torch.rand(n, generator=gen), 0.02 * torch.randn(n, generator=gen))
     set_velocity = torch.stack((140 + 20 * torch.rand(n, generator=gen), torch.zeros(n)), -1)
-    rate, episode = torch.zeros(n), torch.arange(n)
-    count = torch.zeros(n, 1, dtype=torch.long)
-    state = (rel_pos, rel_heading, speed, set_velocity, rate, episode, count)
-    want = exact(*state, torch.zeros(n, 1, dtype=torch.bool))
-    got = coarse(*state, torch.zeros(n, 1, dtype=torch.bool))
-    reach = scenario.end_distance + spec.horizon * lim.dt * (lim.v_max + set_velocity[:, 0])
-    near = rel_pos.norm(dim=-1) <= reach
-    assert 10 < int(near.sum()) < n - 10
-    assert torch.equal(got[near], want[near])
-    assert not torch.equal(got[~near], want[~near])  # the coarse model is in use
-    # Fly every far episode's candidate plans exactly: none joins within the horizon.
-    far = (~near).nonzero().squeeze(1)
-    headings, speeds = exact._plans(step_keys(0, episode[far], count[far]))
-    flown = [t[far] for t in (rel_pos, rel_heading, speed, rate)]
-    cost, _ = exact._rollouts(*flown, set_velocity, far, headings, speeds, lim)
-    assert cost.isinf().all()
+    plans = torch.rand(n, 12, 8, generator=gen)
+
+    def end_gaps(end_distance, substeps):
+        spec = OptimalSpec(candidates=12, horizon=8, coarse_substeps=substeps)
+        mpc = Optimal(lim, ControlSpec(), ScenarioSpec(end_distance=end_distance), spec)
+        return mpc._rollouts(*state, set_velocity, torch.arange(n), plans - 0.5, 100 + plans)[1]
+
+    assert torch.equal(end_gaps(5.0, 1), end_gaps(5.0, lim.substeps))
+    assert not torch.equal(end_gaps(1500.0, 1), end_gaps(1500.0, lim.substeps))
+    assert torch.equal(end_gaps(1500.0, lim.substeps), end_gaps(1500.0, 99))
+
+
+def test_a_join_counts_only_before_the_plan_first_breaks_the_constraint():
+    """Plans (columns) over 4 steps (rows): a join, then a break; a break in the join step;
+    a break, then a join; never a join; a join with no break; a second join after a first."""
+    joins = torch.tensor(
+        [[0, 0, 0, 0, 0, 0], [1, 1, 0, 0, 0, 1], [0, 0, 1, 0, 1, 0], [0, 0, 0, 0, 0, 1]]
+    ).bool()
+    breaks = torch.tensor(
+        [[0, 0, 0, 0, 0, 0], [0, 1, 1, 1, 0, 0], [1, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]]
+    ).bool()
+    want = torch.tensor([2, math.inf, math.inf, math.inf, 3, 2], dtype=torch.float64)
+    assert torch.equal(join_steps(joins, breaks), want)

@@ -1,4 +1,4 @@
-"""``optimal``: a sampling-based MPC over the true dynamics, a member of the ``reference``.
+"""``optimal``: a sampling-based MPC over the simulator's dynamics, a member of the ``reference``.
 
 Not a flight controller: it knows the swarm's current turn rate and flies the best of its
 sampled plans. At every control step it
@@ -13,10 +13,16 @@ until the segment ends; a plan that breaks the direction constraint in its rollo
 never chosen over one that does not (predicting the swarm straight, the 89.5 deg plans
 broke it in tight turns).
 
-The rollouts integrate with ``optimal.coarse_substeps`` (1) sub-steps per control step
-instead of the env's 5 wherever that precision cannot decide a join (``_plan_costs``): a
-fifth of the dynamics' tensor ops, which the MPC's cost is bound by (each op's fixed cost,
-not its arithmetic). The plans chosen are still flown by the env's exact dynamics.
+On a scenario whose join distance is wider than a control step's travel (v_max * dt;
+1500 m on five of the six test scenarios), the rollouts integrate with
+``optimal.coarse_substeps`` (1) sub-steps per control step instead of the env's 5: a fifth
+of the dynamics' tensor ops, whose fixed cost bounds the MPC's. Over 4000 random plans
+the coarse step-end position is within 5 m of the exact one after a step and 111 m after
+15 in 99 % of them (median 12.5 m; the few beyond, up to 1.6 km, reverse ~175 deg from
+one edge of the cone to the other): small against such a join distance, not against
+close_up's 5 m, which keeps the exact model. The plans chosen are flown by the env's
+exact dynamics; the reference's means moved by at most 0.3 m/s, lower only on train,
+seed 0, by 0.1 (``experiments/results/mpc_rollout_model.md``).
 
 Only the episodes still flying (``done`` false) are planned; a finished one is sent along
 the swarm at the swarm's speed. (Without auto-reset ``done`` is not sticky: an ended
@@ -58,11 +64,9 @@ class Optimal(nn.Module):
         tolerance = scenario.speed_tolerance
         self.speed_error = math.inf if tolerance is None else tolerance * limits.swarm_speed
         self.seed = seed
-        coarse = min(self.spec.coarse_substeps, limits.substeps)
-        self.coarse_model = replace(limits, substeps=coarse)
-        # A join test wider than a control step's travel does not see where in the step the
-        # drone is; a tighter one (close_up's 5 m) needs the exact path near the set point.
-        self.tight = scenario.end_distance < limits.v_max * limits.dt
+        loose = scenario.end_distance >= limits.v_max * limits.dt  # see the module's doc
+        substeps = min(self.spec.coarse_substeps, limits.substeps) if loose else limits.substeps
+        self.model = replace(limits, substeps=substeps)  # what the plans are integrated with
         self.previous: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def _plans(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -102,9 +106,8 @@ class Optimal(nn.Module):
             for plan, previous in zip((headings, speeds), self.previous, strict=True):
                 plan[:, 0] = torch.cat((previous[rows, 1:], previous[rows, -1:]), dim=1)
         h = headings.shape[2]
-        cost, end_gap = self._plan_costs(
-            rel_pos, rel_heading, speed, set_velocity, swarm_rate, rows, headings, speeds
-        )
+        inputs = (rel_pos[rows], rel_heading[rows], speed[rows], swarm_rate[rows])
+        cost, end_gap = self._rollouts(*inputs, set_velocity, rows, headings, speeds)
         to_go = h + end_gap / math.hypot(lim.swarm_speed, lim.v_max)  # lower bound
         cost = torch.where(cost.isinf(), to_go, cost)
         best = cost.argmin(dim=1)
@@ -115,43 +118,16 @@ class Optimal(nn.Module):
         cmd_speed = speeds.new_full((n,), lim.swarm_speed).index_put((rows,), speeds[picked][:, 0])
         return normalize_command(heading, cmd_speed, lim)
 
-    def _plan_costs(self, rel_pos, rel_heading, speed, set_velocity, rate, rows, headings, speeds):
-        """``_rollouts`` of the envs ``rows``, with ``coarse_substeps`` sub-steps except near
-        the set point on a tight join test (``self.tight``), where the env's own dynamics
-        decide the join. Near: within the horizon's reach (the gap closes at most at v_max
-        plus the set point's speed); a farther env cannot join within the horizon, so its
-        plans are ranked by their end gap alone, which the coarse model barely moves."""
-        lim, h = self.limits, headings.shape[2]
-        near = torch.zeros_like(rows, dtype=torch.bool)
-        if self.tight:
-            sp_speed = set_velocity.norm(dim=-1)[rows]  # on all rows: norm rounds by place
-            reach = self.end_distance + h * lim.dt * (lim.v_max + sp_speed)
-            near = torch.hypot(rel_pos[rows, 0], rel_pos[rows, 1]) <= reach
-        cost, end_gap = torch.empty_like(headings[:, :, 0]), torch.empty_like(headings[:, :, 0])
-        for part, model in ((near, lim), (~near, self.coarse_model)):
-            sub = part.nonzero().squeeze(1)
-            if len(sub) == 0:
-                continue
-            env = rows[sub]
-            plans = headings[sub], speeds[sub]  # copies: PROPORTIONAL's plan written back
-            state = rel_pos[env], rel_heading[env], speed[env], rate[env]
-            cost[sub], end_gap[sub] = self._rollouts(*state, set_velocity, env, *plans, model)
-            headings[sub], speeds[sub] = plans
-        return cost, end_gap
-
-    def _rollouts(
-        self, rel_pos, rel_heading, speed, rate, set_velocity, rows, headings, speeds, model
-    ):
+    def _rollouts(self, rel_pos, rel_heading, speed, rate, set_velocity, rows, headings, speeds):
         """Fly every plan ``[n, K, H]`` of the envs ``rows`` in the frame of the swarm now, with
         the swarm turning at its current ``rate``: the set point rides its circle, the commands
-        are relative to the turning swarm. Returns (join step or inf; inf for a plan that
-        breaks the direction constraint and nothing else is left, 1e9) and the distance at
-        the end.
+        are relative to the turning swarm, integrated with ``self.model``. Returns each
+        plan's first join step (inf if it joins not before it first breaks the direction
+        constraint) and its distance at the end (1e9 for a plan that breaks it).
 
         The last plan is rewritten on the fly: PROPORTIONAL's rule along its own rollout.
         ``set_velocity`` is every env's: what reads it runs on all rows, as ``atan2`` and
-        ``norm`` round a row by its place in the tensor. ``model``: the limits the plans are
-        integrated with (``_plan_costs``).
+        ``norm`` round a row by its place in the tensor.
         """
         lim = self.limits
         n, k, h = headings.shape
@@ -182,7 +158,7 @@ class Optimal(nn.Module):
             ph, pv = proportional_command(everyone, set_velocity, lim, self.control)
             heading[:, -1], cmd_speed[:, -1] = ph[rows], pv[rows]
             x, y, psi, v, breaks[t] = integrate(
-                x, y, psi, v, swarm[t], rate, heading, cmd_speed, model
+                x, y, psi, v, swarm[t], rate, heading, cmd_speed, self.model
             )
             distance = torch.hypot(x - sp_x[t + 1], y - sp_y[t + 1])
             torch.lt(distance, self.end_distance, out=joins[t])  # the env's join test
@@ -190,9 +166,15 @@ class Optimal(nn.Module):
                 rel = psi - swarm[t + 1]
                 error = torch.hypot(v * torch.cos(rel) - lim.swarm_speed, v * torch.sin(rel))
                 joins[t] &= error < self.speed_error
-        # A join counts only before the plan first breaks the constraint.
-        step = torch.arange(1, h + 1, device=x.device)[:, None, None]
-        first_join, first_break = (torch.where(a, step, h + 1).amin(0) for a in (joins, breaks))
-        cost = torch.where(first_join < first_break, first_join.to(x.dtype), math.inf)
-        gap = torch.where(first_break <= h, 1e9, distance)
-        return cost, gap
+        gap = torch.where(breaks.any(0), 1e9, distance)
+        return join_steps(joins, breaks).to(x.dtype), gap
+
+
+def join_steps(joins: torch.Tensor, breaks: torch.Tensor) -> torch.Tensor:
+    """Per plan, its first step (1 to h) whose end passes the join test (``joins[t]``), if
+    that comes before the first step in which the plan breaks the direction constraint
+    (``breaks[t]``, a break in the join step too); inf otherwise. ``[h, ...]`` masks in."""
+    h = joins.shape[0]
+    step = torch.arange(1, h + 1, device=joins.device).reshape(h, *[1] * (joins.dim() - 1))
+    first_join, first_break = (torch.where(a, step, h + 1).amin(0) for a in (joins, breaks))
+    return torch.where(first_join < first_break, first_join.double(), math.inf)

@@ -71,12 +71,10 @@ class OptimalSpec:
     max_heading: float = 89.5
     """Largest |heading| relative to the swarm a plan may command (deg)."""
     coarse_substeps: int = 1
-    """Sub-steps of the rollout model wherever its precision cannot decide a join: every
-    episode of a scenario whose join distance exceeds a control step's travel
-    (v_max * dt), and, on a tighter one (close_up's 5 m), the episodes too far from their
-    set point to join within the horizon; the env's own count elsewhere. 1: a fifth of the
-    dynamics' ops, about half the MPC's cost, and the reference's means moved by at most
-    0.2 m/s (docs/methods.md); the env's count plans exactly, as before."""
+    """Sub-steps per control step of the rollout model on a scenario whose join distance is
+    wider than a control step's travel (v_max * dt); the env's own count on a tighter one
+    (close_up's 5 m). 1: a fifth of the dynamics' ops; the reference's means moved by at
+    most 0.3 m/s (experiments/results/mpc_rollout_model.md). The env's count: exact."""
 
 
 def validate_control(control: ControlSpec) -> None:
