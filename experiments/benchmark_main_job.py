@@ -3,9 +3,10 @@
     .venv/bin/python experiments/benchmark_main_job.py --against REV
         # -> experiments/results/benchmark_main_job.md
 
-``rlctl eval`` on the defaults, and with ``reference`` added to the controllers (what
-issue J asks the main job to show), each run at this checkout and at ``REV`` (a git
-worktree), alternately, ``--repeats`` times; the wall time of each run (imports, files and
+``rlctl eval`` on the seven controllers that were the defaults, and on the defaults since
+(those seven and ``reference``, which issue J asks the main job to show), the same
+controllers at both commits, each run at this checkout and at ``REV`` (a git worktree),
+alternately, ``--repeats`` times; the wall time of each run (imports, files and
 all) and whether ``metrics.csv`` is byte for byte the same at both commits. Run them one
 after the other on an otherwise idle machine: the times of the two commits are only
 comparable side by side, as the machine's speed drifts.
@@ -29,11 +30,10 @@ sys.path.insert(0, str(ROOT))
 
 from rlctl.output.atomic import atomic_write_text  # noqa: E402
 
-DEFAULT = []
-WITH_REFERENCE = [
-    "controllers=[rl,proportional,proportional+safeguards,proportional_paper,pursuit,"
-    "intercept,random+safeguards,reference]"
-]
+SEVEN = "rl,proportional,proportional+safeguards,proportional_paper,pursuit,intercept,"
+SEVEN += "random+safeguards"
+WITHOUT_REFERENCE = [f"controllers=[{SEVEN}]"]  # the defaults before the reference joined
+WITH_REFERENCE = [f"controllers=[{SEVEN},reference]"]  # the defaults since
 
 
 def _run(tree: Path, overrides: list[str], run_dir: Path) -> float:
@@ -88,7 +88,11 @@ def main() -> None:
 
 def _measure(old: Path, tmp: Path, repeats: int) -> list[str]:
     rows = []
-    for name, overrides in (("defaults", DEFAULT), ("defaults + reference", WITH_REFERENCE)):
+    cases = (
+        ("seven controllers", WITHOUT_REFERENCE),
+        ("defaults (seven + reference)", WITH_REFERENCE),
+    )
+    for name, overrides in cases:
         times: dict[str, list[float]] = {"old": [], "new": []}
         for k in range(repeats):
             pair = (("old", old), ("new", ROOT))

@@ -266,10 +266,12 @@ def test_an_unused_scenario_does_not_block_a_run():
 
 
 def test_main_job_defaults_fly_the_shipped_policy_beside_the_baselines():
-    """`rlctl eval` on the defaults evaluates the learned policy, not only the laws."""
+    """`rlctl eval` on the defaults evaluates the learned policy, not only the laws, and
+    the reference beside them."""
     from rlctl.policies.learned import load_actor
 
     cfg = eval_config()
     assert cfg.controllers[0] == "rl" and "proportional" in cfg.controllers
+    assert "reference" in cfg.controllers
     _, train_cfg = load_actor(ROOT / cfg.policy)
     assert train_cfg.variant.name == "heading_safeguards"

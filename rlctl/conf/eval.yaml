@@ -11,7 +11,7 @@ defaults:
   - _self_
 
 scenarios: [catch_up, close_up, spawn_ahead, full_trajectory, turning, out_of_domain]
-controllers: [rl, proportional, proportional+safeguards, proportional_paper, pursuit, intercept, random+safeguards]
+controllers: [rl, proportional, proportional+safeguards, proportional_paper, pursuit, intercept, random+safeguards, reference]
 # rl: the shipped heading-only policy (experiments/results/sac_heading_safeguards/README.md
 # gives the command that trained it); policy=PATH evaluates another.
 policy: experiments/policies/sac_heading_safeguards.pt
