@@ -2,7 +2,7 @@
 
     .venv/bin/python experiments/benchmark_eval.py   # -> experiments/results/benchmark_eval.md
 
-The default ``rlctl eval`` (6 scenarios x 7 controllers x 500 episodes), three ways in one
+The default ``rlctl eval`` (6 scenarios x its controllers x 500 episodes), three ways in one
 run on this machine, each checked to give the same metric rows:
 - pair by pair: one env batch per (scenario, controller), as ``rlctl eval`` flew before;
 - side by side: a scenario's controllers in one env batch (``workers=1``);

@@ -7,17 +7,22 @@ Two measurements, side by side in one run:
 
 1. The model's error: random drone states and the MPC's own two-segment plans, flown for
    the horizon with the env's sub-steps and with ``coarse_substeps``, a swarm turning at a
-   random rate up to the tightest the validator accepts; the step-end position gap.
+   random rate up to turning's tightest (950 m); the step-end position gap, and how far
+   the plans that part most turn (from the start heading or between their segments).
+   Position only: the coarse model also checks the direction constraint only at step
+   ends, which the evaluations below cover (their violating episodes).
 2. What it changes: ``reference`` and ``optimal`` on every scenario (the MPC rides along
    in the reference), per seed, with the exact model and with the coarse one, the two
-   alternated; each one's mean approach speed, violating and joined episodes, how many
-   episodes the coarse model made slower or faster, and the wall time of each evaluation.
+   alternated (which runs first swaps from seed to seed); each one's mean approach
+   speed, violating and joined episodes, how many episodes the coarse model made slower or
+   faster (approach speed) and joined at another step, and the wall time of each run.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -41,8 +46,9 @@ SCENARIOS += ["out_of_domain", "train"]
 CONTROLLERS = ["reference", "optimal"]
 
 
-def model_error(plans: int = 4000, seed: int = 0) -> dict[int, torch.Tensor]:
-    """Step -> the step-end position gaps (m) between the coarse and the exact model."""
+def model_error(plans: int = 4000, seed: int = 0) -> tuple[dict[int, torch.Tensor], torch.Tensor]:
+    """Step -> the step-end position gaps (m) between the coarse and the exact model; and
+    per plan, its largest heading change (deg): start to first segment, or between them."""
     lim, spec = FlightLimits(), OptimalSpec()
     gen = torch.Generator().manual_seed(seed)
     n = plans // spec.candidates
@@ -59,18 +65,20 @@ def model_error(plans: int = 4000, seed: int = 0) -> dict[int, torch.Tensor]:
     for t in range(spec.horizon):
         swarm = rate * (t * lim.dt)
         for s, model in models.items():
-            states[s] = integrate(*states[s], swarm, rate, headings[..., t], speeds[..., t], model)[
-                :4
-            ]
+            flown = integrate(*states[s], swarm, rate, headings[..., t], speeds[..., t], model)
+            states[s] = flown[:4]
         (xe, ye, *_), (xc, yc, *_) = states[lim.substeps], states[coarse]
         gaps[t + 1] = torch.hypot(xe - xc, ye - yc).flatten()
-    return gaps
+    first, last = headings[..., 0], headings[..., -1]
+    turn = torch.maximum((first - psi).abs(), (last - first).abs())
+    return gaps, torch.rad2deg(turn).flatten()
 
 
-def evaluations(episodes: int, seed: int) -> tuple[dict, dict]:
-    """Substeps -> (rows by (scenario, controller), wall seconds); exact first."""
+def evaluations(episodes: int, seed: int, exact_first: bool) -> tuple[dict, dict]:
+    """Substeps -> (rows by (scenario, controller), wall seconds)."""
     rows, walls = {}, {}
-    for substeps in (FlightLimits().substeps, OptimalSpec().coarse_substeps):
+    order = (FlightLimits().substeps, OptimalSpec().coarse_substeps)
+    for substeps in order if exact_first else order[::-1]:
         cfg = eval_config(
             f"scenarios=[{','.join(SCENARIOS)}]",
             f"controllers=[{','.join(CONTROLLERS)}]",
@@ -103,19 +111,24 @@ def comparison_lines(rows: dict, walls: dict, seed: int, episodes: int) -> list[
         f"{walls[coarse]:.0f} s coarse ({walls[coarse] / walls[exact]:.2f}).",
         "",
         "| scenario | controller | exact (m/s) | coarse (m/s) | violating exact / coarse "
-        "| joined exact / coarse | episodes slower / faster with the coarse model |",
-        "|---|---|---|---|---|---|---|",
+        "| joined exact / coarse | episodes slower / faster with the coarse model "
+        "| joined at another step: episodes, largest change (s) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for scenario in SCENARIOS:
         for controller in CONTROLLERS:
             a, b = rows[exact][(scenario, controller)], rows[coarse][(scenario, controller)]
             pairs = [(x["approach_speed"], y["approach_speed"]) for x, y in zip(a, b, strict=True)]
             slower, faster = sum(y < x for x, y in pairs), sum(y > x for x, y in pairs)
+            both = [(x, y) for x, y in zip(a, b, strict=True) if x["success"] and y["success"]]
+            moved = [abs(y["time_to_join"] - x["time_to_join"]) for x, y in both]
+            moved = [d for d in moved if d > 0]
             bad = [sum(not r["compliant"] for r in side) for side in (a, b)]
             joined = [sum(bool(r["success"]) for r in side) for side in (a, b)]
             lines.append(
                 f"| {scenario} | {controller} | {_mean(a):.2f} | {_mean(b):.2f} "
-                f"| {bad[0]} / {bad[1]} | {joined[0]} / {joined[1]} | {slower} / {faster} |"
+                f"| {bad[0]} / {bad[1]} | {joined[0]} / {joined[1]} | {slower} / {faster} "
+                f"| {len(moved)}, {max(moved, default=0):.0f} |"
             )
     return lines + [""]
 
@@ -127,13 +140,18 @@ def main() -> None:
     parser.add_argument("--out", default=str(ROOT / "experiments/results/mpc_rollout_model.md"))
     args = parser.parse_args()
     torch.set_num_threads(1)
+    git = {"cwd": ROOT, "capture_output": True, "text": True}
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], **git).stdout.strip()
+    if subprocess.run(["git", "status", "--porcelain"], **git).stdout.strip():
+        commit += " + uncommitted changes"
     lines = [
         "# The MPC's coarse rollout model against the exact one",
         "",
         f"`python experiments/mpc_rollout_model.py --episodes {args.episodes} --seeds "
-        f"{' '.join(map(str, args.seeds))}` (2 cores; `rlctl eval`'s default workers). "
+        f"{' '.join(map(str, args.seeds))}` at {commit} (2 cores; `rlctl eval`'s default "
+        "workers). "
         "Exact: the env's 5 sub-steps per control step (`optimal.coarse_substeps=5`); "
-        "coarse: 1, the default, used where the join distance exceeds v_max · dt (every "
+        "coarse: 1, the default, used where the join distance is at least v_max · dt (every "
         "scenario here but close_up, which keeps the exact model: its rows are equal).",
         "",
         "## The model's step-end position error (4000 random plans, turn rates up to "
@@ -142,13 +160,24 @@ def main() -> None:
         "| step | median (m) | 99th percentile (m) | max (m) |",
         "|---|---|---|---|",
     ]
-    for step, gap in model_error().items():
+    gaps, turn = model_error()
+    for step, gap in gaps.items():
         if step in (1, 2, 5, 10, 15):
             q = torch.quantile(gap, torch.tensor([0.5, 0.99])).tolist()
             lines.append(f"| {step} | {q[0]:.1f} | {q[1]:.1f} | {gap.max():.1f} |")
+    end = gaps[max(gaps)]
+    for beyond in (100.0, 200.0):
+        far = end > beyond
+        lines += [
+            "",
+            f"Beyond {beyond:.0f} m after the last step: {int(far.sum())} plans "
+            f"({100 * float(far.float().mean()):.1f} %); their largest heading change "
+            f"{float(turn[far].min()):.0f}–{float(turn[far].max()):.0f} deg "
+            f"(all plans: median {float(turn.median()):.0f} deg).",
+        ]
     lines += ["", "## What it changes", ""]
-    for seed in args.seeds:
-        rows, walls = evaluations(args.episodes, seed)
+    for i, seed in enumerate(args.seeds):
+        rows, walls = evaluations(args.episodes, seed, exact_first=i % 2 == 0)
         lines += comparison_lines(rows, walls, seed, args.episodes)
         print(f"seed {seed}: {walls}", flush=True)
     atomic_write_text(Path(args.out), "\n".join(lines))

@@ -124,14 +124,20 @@ def _job(body):
 @hydra.main(version_base=None, config_path="conf", config_name="eval")
 @user_errors("eval")
 def eval_app(cfg: DictConfig) -> float:
-    """Returns the mean approach speed over scenarios and controllers (a sweep objective)."""
+    """Returns the mean approach speed over scenarios and controllers, the reference (the
+    benchmark, not a subject of the sweep) excepted: a sweep objective."""
 
     def body(run_dir):
         # the job, imported when it runs (see above)
         from rlctl.evaluate.job import run_eval
 
         summary = run_eval(cfg, run_dir)
-        speeds = [s["mean_approach_speed"] for by_c in summary.values() for s in by_c.values()]
+        speeds = [
+            s["mean_approach_speed"]
+            for by_c in summary.values()
+            for name, s in by_c.items()
+            if name != "reference"
+        ]
         return sum(speeds) / len(speeds)
 
     return _job(body)

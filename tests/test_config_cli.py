@@ -72,6 +72,9 @@ def test_cli_writes_the_run_directory(tmp_path):
         assert (out / name).stat().st_size > 0, name
     assert (out / ".hydra" / "config.yaml").exists()
     assert "spawn_ahead" in run.stdout and "mean approach speed" in run.stdout
+    summary = (out / "summary.md").read_text()  # the defaults end with the reference
+    assert summary.splitlines()[2].endswith("| random+safeguards | reference |")
+    assert "| flown by (% of episodes) |" in summary
     assert "mean approach speed" in (out / "eval.log").read_text()  # what the user saw
     made_by = json.loads((out / "provenance.json").read_text())
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True)

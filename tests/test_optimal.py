@@ -86,10 +86,10 @@ def test_planning_only_the_flying_episodes_changes_no_bit_of_theirs(end_distance
     assert torch.equal(got, want[rows])
 
 
-def test_only_a_join_distance_wider_than_a_step_of_travel_is_planned_coarsely():
-    """close_up's 5 m joins are planned with the env's own sub-steps whatever
-    ``coarse_substeps`` says; a 1500 m join test with ``coarse_substeps`` (at most the
-    env's): the end distances of the same plans tell which model flew them."""
+def test_only_a_join_distance_of_a_step_of_travel_or_more_is_planned_coarsely():
+    """A join distance under v_max * dt (200 m; close_up's 5 m) is planned with the env's
+    own sub-steps whatever ``coarse_substeps`` says; 200 m and more with ``coarse_substeps``
+    (at most the env's): the end distances of the same plans tell which model flew them."""
     lim, n, gen = FlightLimits(), 40, torch.Generator().manual_seed(5)
     state = (torch.randn(n, 2, generator=gen) * 1000, torch.rand(n, generator=gen) - 0.5)
     state += (70 + 130 * torch.rand(n, generator=gen), 0.02 * torch.randn(n, generator=gen))
@@ -101,8 +101,11 @@ def test_only_a_join_distance_wider_than_a_step_of_travel_is_planned_coarsely():
         mpc = Optimal(lim, ControlSpec(), ScenarioSpec(end_distance=end_distance), spec)
         return mpc._rollouts(*state, set_velocity, torch.arange(n), plans - 0.5, 100 + plans)[1]
 
-    assert torch.equal(end_gaps(5.0, 1), end_gaps(5.0, lim.substeps))
-    assert not torch.equal(end_gaps(1500.0, 1), end_gaps(1500.0, lim.substeps))
+    step = lim.v_max * lim.dt
+    for tight in (5.0, step - 1):
+        assert torch.equal(end_gaps(tight, 1), end_gaps(tight, lim.substeps))
+    for loose in (step, 1500.0):
+        assert not torch.equal(end_gaps(loose, 1), end_gaps(loose, lim.substeps))
     assert torch.equal(end_gaps(1500.0, lim.substeps), end_gaps(1500.0, 99))
 
 
@@ -115,5 +118,5 @@ def test_a_join_counts_only_before_the_plan_first_breaks_the_constraint():
     breaks = torch.tensor(
         [[0, 0, 0, 0, 0, 0], [0, 1, 1, 1, 0, 0], [1, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]]
     ).bool()
-    want = torch.tensor([2, math.inf, math.inf, math.inf, 3, 2], dtype=torch.float64)
+    want = torch.tensor([2, math.inf, math.inf, math.inf, 3, 2])
     assert torch.equal(join_steps(joins, breaks), want)

@@ -13,7 +13,7 @@ until the segment ends; a plan that breaks the direction constraint in its rollo
 never chosen over one that does not (predicting the swarm straight, the 89.5 deg plans
 broke it in tight turns).
 
-On a scenario whose join distance is wider than a control step's travel (v_max * dt;
+On a scenario whose join distance is at least a control step's travel (v_max * dt;
 1500 m on five of the six test scenarios), the rollouts integrate with
 ``optimal.coarse_substeps`` (1) sub-steps per control step instead of the env's 5: a fifth
 of the dynamics' tensor ops, whose fixed cost bounds the MPC's. Over 4000 random plans
@@ -167,14 +167,14 @@ class Optimal(nn.Module):
                 error = torch.hypot(v * torch.cos(rel) - lim.swarm_speed, v * torch.sin(rel))
                 joins[t] &= error < self.speed_error
         gap = torch.where(breaks.any(0), 1e9, distance)
-        return join_steps(joins, breaks).to(x.dtype), gap
+        return join_steps(joins, breaks, x.dtype), gap
 
 
-def join_steps(joins: torch.Tensor, breaks: torch.Tensor) -> torch.Tensor:
+def join_steps(joins: torch.Tensor, breaks: torch.Tensor, dtype=torch.float32) -> torch.Tensor:
     """Per plan, its first step (1 to h) whose end passes the join test (``joins[t]``), if
     that comes before the first step in which the plan breaks the direction constraint
     (``breaks[t]``, a break in the join step too); inf otherwise. ``[h, ...]`` masks in."""
     h = joins.shape[0]
     step = torch.arange(1, h + 1, device=joins.device).reshape(h, *[1] * (joins.dim() - 1))
     first_join, first_break = (torch.where(a, step, h + 1).amin(0) for a in (joins, breaks))
-    return torch.where(first_join < first_break, first_join.double(), math.inf)
+    return torch.where(first_join < first_break, first_join.to(dtype), math.inf)

@@ -72,7 +72,7 @@ class OptimalSpec:
     """Largest |heading| relative to the swarm a plan may command (deg)."""
     coarse_substeps: int = 1
     """Sub-steps per control step of the rollout model on a scenario whose join distance is
-    wider than a control step's travel (v_max * dt); the env's own count on a tighter one
+    at least a control step's travel (v_max * dt); the env's own count on a tighter one
     (close_up's 5 m). 1: a fifth of the dynamics' ops; the reference's means moved by at
     most 0.3 m/s (experiments/results/mpc_rollout_model.md). The env's count: exact."""
 
