@@ -17,12 +17,14 @@ On a scenario whose join distance is at least a control step's travel (v_max * d
 1500 m on five of the six test scenarios), the rollouts integrate with
 ``optimal.coarse_substeps`` (1) sub-steps per control step instead of the env's 5: a fifth
 of the dynamics' tensor ops, whose fixed cost bounds the MPC's. Over 4000 random plans
-the coarse step-end position is within 5 m of the exact one after a step and 111 m after
-15 in 99 % of them (median 12.5 m; the few beyond, up to 1.6 km, reverse ~175 deg from
-one edge of the cone to the other): small against such a join distance, not against
-close_up's 5 m, which keeps the exact model. The plans chosen are flown by the env's
-exact dynamics; the reference's means moved by at most 0.3 m/s, lower only on train,
-seed 0, by 0.1 (``experiments/results/mpc_rollout_model.md``).
+the coarse step-end position is within 5.1 m of the exact one after a step and 111 m
+after 15 in 99 % of them (median 12.5 m); the 0.7 % beyond 200 m (up to 1.6 km) reverse
+by 174-179 deg: small against a join distance of 200 m or more, not against close_up's
+5 m, which keeps the exact model. It checks the direction constraint only at step ends. The plans
+chosen are flown by the env's exact dynamics: over 7 scenarios x 2 seeds no episode broke
+the constraint and every one joined; the reference's means moved by at most 0.3 m/s,
+lower only on train at seed 0, by 0.12, the MPC's own on train by 0.13 at both seeds
+(``experiments/results/mpc_rollout_model.md``).
 
 Only the episodes still flying (``done`` false) are planned; a finished one is sent along
 the swarm at the swarm's speed. (Without auto-reset ``done`` is not sticky: an ended
