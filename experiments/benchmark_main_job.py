@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from rlctl.output.atomic import atomic_write_text  # noqa: E402
+from rlctl.output.provenance import code_label  # noqa: E402
 
 SEVEN = "rl,proportional,proportional+safeguards,proportional_paper,pursuit,intercept,"
 SEVEN += "random+safeguards"
@@ -53,10 +54,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--out", default=str(ROOT / "experiments/results/benchmark_main_job.md"))
     args = parser.parse_args()
-    git = {"cwd": ROOT, "capture_output": True, "text": True}
-    here = subprocess.run(["git", "rev-parse", "--short", "HEAD"], **git).stdout.strip()
-    if subprocess.run(["git", "status", "--porcelain"], **git).stdout.strip():
-        here += " + uncommitted changes"
+    here = code_label()
     with tempfile.TemporaryDirectory() as tmp:
         old = Path(tmp) / "old"
         subprocess.run(
@@ -75,7 +73,7 @@ def main() -> None:
         f"Command: `.venv/bin/python experiments/benchmark_main_job.py --against {args.against}` "
         f"({platform.machine()}, {len(os.sched_getaffinity(0))} cores); `rlctl eval` through "
         f"the CLI, imports and files included, {args.repeats} runs each, alternately; "
-        f"this checkout = {here or 'working tree'}.",
+        f"this checkout = {here}.",
         "",
         f"| controllers | {args.against} (s) | this checkout (s) | ratio | metrics.csv identical |",
         "|---|---|---|---|---|",
@@ -92,15 +90,17 @@ def _measure(old: Path, tmp: Path, repeats: int) -> list[str]:
         ("seven controllers", WITHOUT_REFERENCE),
         ("defaults (seven + reference)", WITH_REFERENCE),
     )
-    for name, overrides in cases:
+    for case, (name, overrides) in enumerate(cases):  # run dirs by number: Hydra parses them
         times: dict[str, list[float]] = {"old": [], "new": []}
         for k in range(repeats):
             pair = (("old", old), ("new", ROOT))
             for label, tree in pair if k % 2 == 0 else pair[::-1]:  # neither always first
-                times[label].append(_run(tree, overrides, tmp / f"{name}-{label}-{k}"))
+                times[label].append(_run(tree, overrides, tmp / f"case{case}-{label}-{k}"))
                 print(f"{name} {label}: {times[label][-1]:.1f} s", flush=True)
         same = filecmp.cmp(
-            tmp / f"{name}-old-0" / "metrics.csv", tmp / f"{name}-new-0" / "metrics.csv", False
+            tmp / f"case{case}-old-0" / "metrics.csv",
+            tmp / f"case{case}-new-0" / "metrics.csv",
+            False,
         )
         a, b = (statistics.median(times[x]) for x in ("old", "new"))
         spread = (

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
-import subprocess
+import os
 import sys
 import time
 from pathlib import Path
@@ -36,6 +36,7 @@ from rlctl.controllers.baselines import step_keys  # noqa: E402
 from rlctl.controllers.optimal import Optimal  # noqa: E402
 from rlctl.evaluate.runner import evaluate  # noqa: E402
 from rlctl.output.atomic import atomic_write_text  # noqa: E402
+from rlctl.output.provenance import code_label  # noqa: E402
 from rlctl.schema.control import ControlSpec, OptimalSpec  # noqa: E402
 from rlctl.sim.physics import FlightLimits, integrate  # noqa: E402
 from rlctl.sim.scenario import ScenarioSpec  # noqa: E402
@@ -140,16 +141,13 @@ def main() -> None:
     parser.add_argument("--out", default=str(ROOT / "experiments/results/mpc_rollout_model.md"))
     args = parser.parse_args()
     torch.set_num_threads(1)
-    git = {"cwd": ROOT, "capture_output": True, "text": True}
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], **git).stdout.strip()
-    if subprocess.run(["git", "status", "--porcelain"], **git).stdout.strip():
-        commit += " + uncommitted changes"
+    commit = code_label()
     lines = [
         "# The MPC's coarse rollout model against the exact one",
         "",
         f"`python experiments/mpc_rollout_model.py --episodes {args.episodes} --seeds "
-        f"{' '.join(map(str, args.seeds))}` at {commit} (2 cores; `rlctl eval`'s default "
-        "workers). "
+        f"{' '.join(map(str, args.seeds))}` at {commit} ({len(os.sched_getaffinity(0))} "
+        "cores; `rlctl eval`'s default workers). "
         "Exact: the env's 5 sub-steps per control step (`optimal.coarse_substeps=5`); "
         "coarse: 1, the default, used where the join distance is at least v_max · dt (every "
         "scenario here but close_up, which keeps the exact model: its rows are equal).",

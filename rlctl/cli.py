@@ -33,22 +33,14 @@ from rlctl.apps.sweep import record_failure, record_success
 from rlctl.output.atomic import atomic_write_text
 from rlctl.output.progress import mark_swept_keys
 from rlctl.output.provenance import run_provenance
-from rlctl.schema.checks import ConfigError
+from rlctl.schema.checks import ArtifactError, ConfigError
 
 # A command's job (torch, TorchRL, rerun, ...) is imported when the command runs: seconds
 # that `rlctl --help`, a typo and every other command do not wait for.
 
 
-def _user_error(err: BaseException) -> bool:
-    """A bad value, key or file: the user's to fix, reported in one line (exit status 2).
-
-    ``ArtifactError`` is looked up only where its module (torch) is loaded already: had it
-    not been, nothing could have raised one, and a typo is reported without torch.
-    """
-    if isinstance(err, ConfigError | HydraException | OmegaConfBaseException):
-        return True
-    files = sys.modules.get("rlctl.policies.files")
-    return files is not None and isinstance(err, files.ArtifactError)
+USER_ERRORS = (ConfigError, ArtifactError, HydraException, OmegaConfBaseException)
+"""A bad value, key or file: the user's to fix, reported in one line (exit status 2)."""
 
 
 def _one_line(err: BaseException) -> str:
@@ -62,7 +54,7 @@ def _one_line(err: BaseException) -> str:
 
 
 def user_errors(command: str):
-    """Report a user's error (``_user_error``) as ``rlctl <command>: error: ...``, exit 2,
+    """Report a user's error (``USER_ERRORS``) as ``rlctl <command>: error: ...``, exit 2,
     no traceback.
 
     ``HYDRA_FULL_ERROR=1`` lets them through with their traceback, for debugging. Inside a
@@ -75,8 +67,8 @@ def user_errors(command: str):
         def run(*args, **kwargs):
             try:
                 return fn(*args, **kwargs)
-            except Exception as err:
-                if not _user_error(err) or os.environ.get("HYDRA_FULL_ERROR") == "1":
+            except USER_ERRORS as err:
+                if os.environ.get("HYDRA_FULL_ERROR") == "1":
                     raise
                 print(f"rlctl {command}: error: {_one_line(err)}", file=sys.stderr)
                 raise SystemExit(2) from None
@@ -130,13 +122,14 @@ def eval_app(cfg: DictConfig) -> float:
     def body(run_dir):
         # the job, imported when it runs (see above)
         from rlctl.evaluate.job import run_eval
+        from rlctl.policies.registry import REFERENCE
 
         summary = run_eval(cfg, run_dir)
         speeds = [
             s["mean_approach_speed"]
             for by_c in summary.values()
             for name, s in by_c.items()
-            if name != "reference"
+            if name != REFERENCE
         ]
         return sum(speeds) / len(speeds)
 

@@ -106,7 +106,8 @@ class Optimal(nn.Module):
             )
         else:  # the previous best plan, shifted by a step
             for plan, previous in zip((headings, speeds), self.previous, strict=True):
-                plan[:, 0] = torch.cat((previous[rows, 1:], previous[rows, -1:]), dim=1)
+                mine = previous[rows]
+                plan[:, 0] = torch.cat((mine[:, 1:], mine[:, -1:]), dim=1)
         h = headings.shape[2]
         inputs = (rel_pos[rows], rel_heading[rows], speed[rows], swarm_rate[rows])
         cost, end_gap = self._rollouts(*inputs, set_velocity, rows, headings, speeds)
@@ -114,10 +115,10 @@ class Optimal(nn.Module):
         cost = torch.where(cost.isinf(), to_go, cost)
         best = cost.argmin(dim=1)
         picked = torch.arange(len(rows), device=rel_pos.device), best
-        for previous, plan in zip(self.previous, (headings, speeds), strict=True):
-            previous[rows] = plan[picked]
-        heading = headings.new_zeros(n).index_put((rows,), headings[picked][:, 0])
-        cmd_speed = speeds.new_full((n,), lim.swarm_speed).index_put((rows,), speeds[picked][:, 0])
+        best_headings, best_speeds = headings[picked], speeds[picked]
+        self.previous[0][rows], self.previous[1][rows] = best_headings, best_speeds
+        heading = headings.new_zeros(n).index_put((rows,), best_headings[:, 0])
+        cmd_speed = speeds.new_full((n,), lim.swarm_speed).index_put((rows,), best_speeds[:, 0])
         return normalize_command(heading, cmd_speed, lim)
 
     def _rollouts(self, rel_pos, rel_heading, speed, rate, set_velocity, rows, headings, speeds):

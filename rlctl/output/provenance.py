@@ -57,6 +57,14 @@ def provenance() -> dict:
     }
 
 
+def code_label() -> str:
+    """The code a measurement ran: its short commit, and whether tracked files differed."""
+    made = provenance()
+    if made["git_commit"] is None:
+        return "no git checkout"
+    return made["git_commit"][:7] + (" + uncommitted changes" if made["git_dirty"] else "")
+
+
 def run_provenance() -> dict:
     """``provenance()`` plus the command line: for the run directory only, not for the
     policy and grid files, which travel (an override may hold what should not)."""

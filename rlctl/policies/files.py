@@ -16,6 +16,7 @@ from pathlib import Path
 import torch
 
 from rlctl.output.atomic import atomic_path
+from rlctl.schema.checks import ArtifactError
 
 POLICY_FORMAT = "rlctl-policy-1"
 GRID_FORMAT = "rlctl-grid-1"
@@ -24,10 +25,6 @@ BUFFER_FORMAT = "rlctl-replay-buffer-1"
 TRUST_MAP_FORMAT = "rlctl-trust-map-1"
 CERTIFICATE_FORMAT = "rlctl-certificate-1"
 DIGEST_KEY = "content_sha256"
-
-
-class ArtifactError(ValueError):
-    """A policy, grid or checkpoint file that cannot be used, and why."""
 
 
 def read_payload(path: Path, expected_format: str) -> dict:

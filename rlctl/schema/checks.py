@@ -1,4 +1,5 @@
-"""The one error type of a bad config value, and the helpers every ``validate_*`` uses."""
+"""The user's error types (a bad config value, an unusable file), and the helpers every
+``validate_*`` uses. Torch-free: the CLI reports them without loading torch."""
 
 from __future__ import annotations
 
@@ -8,6 +9,10 @@ import math
 
 class ConfigError(ValueError):
     """A config value outside what the code can honour: names key, value and allowed range."""
+
+
+class ArtifactError(ValueError):
+    """A policy, grid or checkpoint file that cannot be used, and why."""
 
 
 def require(ok: bool, key: str, value, allowed: str) -> None:
