@@ -120,3 +120,11 @@ def test_a_join_counts_only_before_the_plan_first_breaks_the_constraint():
     ).bool()
     want = torch.tensor([2, math.inf, math.inf, math.inf, 3, 2])
     assert torch.equal(join_steps(joins, breaks), want)
+    # Past 254 steps the step counter leaves uint8: the same answer, not a wrapped one.
+    long = 300
+    late_joins, late_breaks = torch.zeros(long, 2, dtype=torch.bool), torch.zeros(long, 2).bool()
+    late_joins[280, 0] = late_joins[260, 1] = late_breaks[270, 1] = True
+    late_joins[290, 1] = True  # after its break: never
+    assert join_steps(late_joins, late_breaks).tolist() == [281.0, 261.0]
+    late_breaks[250, 1] = True  # a break before the join
+    assert join_steps(late_joins, late_breaks).tolist() == [281.0, math.inf]

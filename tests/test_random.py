@@ -7,9 +7,30 @@ import torch
 from rlctl.evaluate import runner, workers
 from rlctl.evaluate.runner import evaluate
 from rlctl.evaluate.workers import forked_map
-from rlctl.sim.random import EpisodeStream, episode_keys, integers, uniform
+from rlctl.sim.random import EpisodeStream, episode_keys, integers, mix, uniform
 
 from .conftest import comparable_rows, eval_config
+
+
+def _splitmix64_finalizer(x: int) -> int:
+    """The reference: Vigna's splitmix64 output function on unsigned 64-bit integers."""
+    mask = (1 << 64) - 1
+    z = (x + 0x9E3779B97F4A7C15) & mask
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+    return z ^ (z >> 31)
+
+
+def test_mix_is_splitmix64_bit_for_bit():
+    """Every episode's start and every MPC plan derive from ``mix``: it must be the
+    published function (a logical shift, unsigned wrap-around) on negative keys too."""
+    values = [0, 1, -1, 2**63 - 1, -(2**63), 123456789, -987654321, 0x9E3779B97F4A7C15 - 2**64]
+    values += torch.randint(
+        -(2**63), 2**63 - 1, (200,), generator=torch.Generator().manual_seed(1)
+    ).tolist()
+    got = mix(torch.tensor(values, dtype=torch.int64)).tolist()
+    want = [_splitmix64_finalizer(v % 2**64) for v in values]
+    assert [g % 2**64 for g in got] == want
 
 
 def test_draws_are_uniform_and_independent():

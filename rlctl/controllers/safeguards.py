@@ -62,7 +62,8 @@ def apply_safeguards(
     """
     fallback = replace(control, gain=spec.gain)
     prop_heading, prop_speed = proportional_command(rel_pos, set_velocity, limits, fallback)
-    near = rel_pos.norm(dim=-1) < spec.handoff_distance
+    distance = rel_pos.norm(dim=-1)
+    near = distance < spec.handoff_distance
     if spec.handoff_gain is not None:  # the final approach at its own gain
         final = replace(control, gain=spec.handoff_gain)
         final_heading, final_speed = proportional_command(rel_pos, set_velocity, limits, final)
@@ -81,10 +82,10 @@ def apply_safeguards(
         cone = compliant_cone(math.radians(control.cone_margin)) + CONE_SLACK
         direction_flag = (rel_heading.abs() > cone) | (heading.abs() > cone)
     if spec.convergence:
-        closing = closing_speed(rel_pos, relative_velocity(heading, speed, limits.swarm_speed))
-        prop_closing = closing_speed(
-            rel_pos, relative_velocity(prop_heading, prop_speed, limits.swarm_speed)
-        )
+        own = relative_velocity(heading, speed, limits.swarm_speed)
+        closing = closing_speed(rel_pos, own, distance)
+        fallback_velocity = relative_velocity(prop_heading, prop_speed, limits.swarm_speed)
+        prop_closing = closing_speed(rel_pos, fallback_velocity, distance)
         slow = closing < spec.progress_ratio * prop_closing
         convergence_flag = (slow | near) & ~direction_flag
     override = direction_flag | convergence_flag

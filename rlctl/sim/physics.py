@@ -71,12 +71,16 @@ def relative_velocity(
     )
 
 
-def closing_speed(rel_pos: torch.Tensor, rel_vel: torch.Tensor) -> torch.Tensor:
+def closing_speed(
+    rel_pos: torch.Tensor, rel_vel: torch.Tensor, distance: torch.Tensor | None = None
+) -> torch.Tensor:
     """Rate at which the distance to the set point shrinks (m/s, positive = closing).
 
-    ``rel_pos`` is the drone position minus the set position in the swarm frame.
+    ``rel_pos`` is the drone position minus the set position in the swarm frame;
+    ``distance``: its norm, where the caller has it (``norm`` of an ``[N, 2]`` entry is the
+    costliest op of a safeguard step).
     """
-    dist = rel_pos.norm(dim=-1).clamp_min(1e-6)
+    dist = (rel_pos.norm(dim=-1) if distance is None else distance).clamp_min(1e-6)
     return -(rel_pos * rel_vel).sum(-1) / dist
 
 
