@@ -120,11 +120,18 @@ def test_a_join_counts_only_before_the_plan_first_breaks_the_constraint():
     ).bool()
     want = torch.tensor([2, math.inf, math.inf, math.inf, 3, 2])
     assert torch.equal(join_steps(joins, breaks), want)
-    # Past 254 steps the step counter leaves uint8: the same answer, not a wrapped one.
-    long = 300
-    late_joins, late_breaks = torch.zeros(long, 2, dtype=torch.bool), torch.zeros(long, 2).bool()
-    late_joins[280, 0] = late_joins[260, 1] = late_breaks[270, 1] = True
-    late_joins[290, 1] = True  # after its break: never
-    assert join_steps(late_joins, late_breaks).tolist() == [281.0, 261.0]
-    late_breaks[250, 1] = True  # a break before the join
-    assert join_steps(late_joins, late_breaks).tolist() == [281.0, math.inf]
+
+
+@pytest.mark.parametrize("h", [1, 254, 255, 256, 300])
+def test_join_steps_counts_any_horizon_exactly(h):
+    """Step counters change width at 255 steps: the first join and break must be those of
+    a plain int64 count at every horizon, the last step included (no wrap-around)."""
+    g = torch.Generator().manual_seed(h)
+    joins, breaks = (torch.rand(h, 40, generator=g) < p for p in (2 / h, 1 / h))
+    joins[:, :2], breaks[:, 0] = False, False
+    joins[-1, 0] = True  # plan 0 joins in the last step, plan 1 never
+    step = torch.arange(1, h + 1).reshape(h, 1)
+    first_join, first_break = (torch.where(a, step, h + 1).amin(0) for a in (joins, breaks))
+    want = torch.where(first_join < first_break, first_join.float(), math.inf)
+    got = join_steps(joins, breaks)
+    assert torch.equal(got, want) and got[0] == h and got[1] == math.inf

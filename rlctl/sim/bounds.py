@@ -92,12 +92,8 @@ def join_time_lower_bound(
             r["swarm_x"], r["swarm_y"], r["swarm_heading"], rate, limits.swarm_speed, dt
         )
         sh = wrap_angle(sh)
-        if torch.equal(sh, r["swarm_heading"]):  # a straight leg: the same support again
-            after = r["before"]
-            r["support"] += after * dt
-        else:
-            after = _support(r["theta"] - sh.double()[:, None], limits.v_max)
-            r["support"] += torch.maximum(r["before"], after) * dt
+        after = _support(r["theta"] - sh.double()[:, None], limits.v_max)
+        r["support"] += torch.maximum(r["before"], after) * dt
         r.update(swarm_x=sx, swarm_y=sy, swarm_heading=sh, time=r["time"] + dt, before=after)
         c, s = torch.cos(sh), torch.sin(sh)
         ox, oy = r["off_x"], r["off_y"]

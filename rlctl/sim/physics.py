@@ -77,8 +77,8 @@ def closing_speed(
     """Rate at which the distance to the set point shrinks (m/s, positive = closing).
 
     ``rel_pos`` is the drone position minus the set position in the swarm frame;
-    ``distance``: its norm, where the caller has it (``norm`` of an ``[N, 2]`` entry is the
-    costliest op of a safeguard step).
+    ``distance``: ``rel_pos.norm(dim=-1)`` where the caller has it already (the costliest
+    op of a safeguard step); exactly that, as ``hypot`` rounds differently in some rows.
     """
     dist = (rel_pos.norm(dim=-1) if distance is None else distance).clamp_min(1e-6)
     return -(rel_pos * rel_vel).sum(-1) / dist

@@ -19,23 +19,24 @@ _MIX2 = -7723592293110705685  # 0x94D049BB133111EB
 
 
 def _shift_right(x: torch.Tensor, bits: int) -> torch.Tensor:
-    """Logical right shift of int64 (torch's ``>>`` is arithmetic)."""
-    return (x >> bits) & ((1 << (64 - bits)) - 1)
+    """Logical right shift of int64 (torch's ``>>`` is arithmetic), a new tensor."""
+    y = x >> bits
+    y &= (1 << (64 - bits)) - 1
+    return y
 
 
 def mix(x: torch.Tensor) -> torch.Tensor:
     """The splitmix64 finalizer: a bijection of int64 whose output bits look independent.
 
-    x ^= x >>> 30; x *= MIX1; x ^= x >>> 27; x *= MIX2; x ^= x >>> 31, on fresh tensors
-    in place (``>>>``: the logical shift): 20 % faster than allocating each step's result,
-    the same bits.
+    x ^= x >>> 30; x *= MIX1; x ^= x >>> 27; x *= MIX2; x ^= x >>> 31 (``>>>``: the logical
+    shift), each step in place on the previous step's fresh result (never on ``x``): 20 %
+    faster than allocating every intermediate, the same bits.
     """
     x = x + _GOLDEN
-    for bits, multiplier in ((30, _MIX1), (27, _MIX2), (31, 1)):
-        y = x >> bits
-        y &= (1 << (64 - bits)) - 1
+    for bits, multiplier in ((30, _MIX1), (27, _MIX2), (31, None)):
+        y = _shift_right(x, bits)
         y ^= x
-        if multiplier != 1:
+        if multiplier is not None:
             y *= multiplier
         x = y
     return x
