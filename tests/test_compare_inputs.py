@@ -3,7 +3,7 @@
 import pytest
 
 from rlctl.compare.runs import CompareError, discover, group_runs
-from rlctl.compare.table import ALL_GROUPS, comparison_rows
+from rlctl.compare.table import ALL_GROUPS, comparison_rows, markdown, per_run_markdown
 from rlctl.evaluate.report import CSV_COLUMNS
 
 ROW = "spawn_ahead,proportional,proportional,{i},0,53.2,1,300,0,1,1400,0,300,0,1,0,0,0,,12000,80,0"
@@ -83,3 +83,23 @@ def test_groups_are_named_by_experiment_and_a_shared_baseline_is_shown_once(tmp_
     assert len(baseline) == 1 and baseline[0]["group"] == ALL_GROUPS
     rl = {r["group"]: r["mean_approach_speed"] for r in rows if r["controller"] == "rl"}
     assert rl == {"experiment=fast": 90.0, "experiment=slow": 70.0}
+
+
+def test_who_flew_is_averaged_and_every_run_is_shown(tmp_path):
+    """A learned controller's own-command share (the rest is the safeguards') reaches the
+    table, and each run's own numbers are listed, not only the IQM across them."""
+    for name, share, speed in (("a", 0.5, 90.0), ("b", 0.25, 70.0)):
+        rl = ROW.replace("proportional", "rl").replace("53.2", str(speed))
+        rl = rl.replace(",300,0,1,0,0,0,,", f",300,0,{share},0,0,0,,")
+        if name == "b":  # one episode of run b breaks the direction constraint
+            rl = rl.replace(",1,300,0,1,1400,", ",1,300,{v},{c},1400,")
+        rows = [rl.format(i=0, v=2, c=0), rl.format(i=1, v=0, c=1)]
+        _run(tmp_path / "sweep" / name, rows)
+    runs, _ = discover([tmp_path / "sweep"])
+    _, groups = group_runs(runs)
+    (row,) = comparison_rows(groups)
+    assert row["own_share"] == pytest.approx(0.375)
+    text = markdown([row], [], [], [], per_run=per_run_markdown(groups))
+    assert "| 37.5 % |" in text
+    assert "| run a | 90.0 (50.0 %) |" in text
+    assert "| run b | × 1 violating: 70.0 (25.0 %) |" in text

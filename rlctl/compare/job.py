@@ -10,7 +10,13 @@ from pathlib import Path
 from rlctl.compare.plots import comparison_figure
 from rlctl.compare.recording import write_compare_recording
 from rlctl.compare.runs import CompareError, discover, environment_mismatch, group_runs
-from rlctl.compare.table import COLUMNS, comparison_rows, improvement_rows, markdown
+from rlctl.compare.table import (
+    COLUMNS,
+    comparison_rows,
+    improvement_rows,
+    markdown,
+    per_run_markdown,
+)
 from rlctl.output.atomic import atomic_write_text
 from rlctl.output.console import say
 
@@ -45,7 +51,9 @@ def run_compare(
     out = Path(out) if out else Path(paths[0]) / "compare"
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "compare.csv", _csv(rows))
-    text = markdown(rows, keys, skipped, mismatch, improvement_rows(groups))
+    text = markdown(
+        rows, keys, skipped, mismatch, improvement_rows(groups), per_run_markdown(groups)
+    )
     atomic_write_text(out / "compare.md", text)
     comparison_figure(out / "compare.png", groups)
     if recording:

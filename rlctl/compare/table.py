@@ -28,6 +28,7 @@ COLUMNS = [
     "compliant_runs",
     "violating_episodes",
     "joined_fraction",
+    "own_share",
     "worst_time_to_join",
     "mean_wall_time",
     "run_ids",
@@ -42,7 +43,9 @@ def run_means(run: Run) -> dict[tuple[str, str], dict]:
     out = {}
     for key, rows in by.items():
         joined = [float(r["time_to_join"]) for r in rows if truthy(r["success"])]
+        own = [r.get("own_share") for r in rows]
         out[key] = {
+            "own": None if None in own or "" in own else mean(float(v) for v in own),
             "speed": mean(float(r["approach_speed"]) for r in rows),
             "violating": sum(not truthy(r["compliant"]) for r in rows),
             "episodes": len(rows),
@@ -57,7 +60,9 @@ def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
 
     ``ci95_low``/``ci95_high`` (the IQM's interval) are None for a single run;
     ``worst_time_to_join`` (s) is None unless every episode of every run joined;
-    ``mean_wall_time`` (s) averages the group's training runs.
+    ``mean_wall_time`` (s) averages the group's training runs; ``own_share`` is the mean
+    share of steps whose command the controller itself flew (not a safeguard rule), None
+    for runs from before the attribution columns.
     """
     rows = []
     for label, runs in groups.items():
@@ -69,6 +74,7 @@ def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
             iqm, low, high = iqm_ci(speeds)
             worst = [s["worst"] for s in stats]
             walls = [r.wall_time for r in runs if r.wall_time is not None]
+            own = [s["own"] for s in stats]
             rows.append(
                 {
                     "group": label,
@@ -83,6 +89,7 @@ def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
                     "violating_episodes": sum(s["violating"] for s in stats),
                     "joined_fraction": sum(s["joined"] for s in stats)
                     / sum(s["episodes"] for s in stats),
+                    "own_share": None if None in own else mean(own),
                     "worst_time_to_join": None if None in worst else max(worst),
                     "mean_wall_time": mean(walls) if walls else None,
                     "run_ids": " ".join(r.id for r in runs),
@@ -101,8 +108,8 @@ def is_learned(controller: str) -> bool:
 
 def improvement_rows(groups: dict[str, list[Run]]) -> list[dict]:
     """Per group, scenario, learned controller and baseline: the probability that a run's
-    learned controller is faster than the same run's baseline (a run = one seed; the
-    baselines fly the same episodes in every run), with its bootstrap interval."""
+    learned controller is faster than the same run's baseline (a run = one seed; within a
+    run, every controller flies that run's episodes), with its bootstrap interval."""
     rows = []
     for label, runs in groups.items():
         per_run = [run_means(r) for r in runs]
@@ -146,6 +153,41 @@ def improvement_markdown(rows: list[dict]) -> list[str]:
     return out
 
 
+def _percent(share: float | None) -> str:
+    return "—" if share is None else f"{100 * share:.1f} %"
+
+
+def per_run_markdown(groups: dict[str, list[Run]]) -> list[str]:
+    """compare.md's section: every run's own numbers for each learned controller (so the
+    seeds behind an IQM are all shown), approach speed and own-command share by scenario."""
+    out = []
+    for label, runs in groups.items():
+        per_run = [(run.id, run_means(run)) for run in runs]
+        keys = set().union(*(m for _, m in per_run))
+        scenarios = sorted({s for c, s in keys})
+        for controller in sorted({c for c, _ in keys if is_learned(c)}):
+            if not out:
+                out += ["", "## Per run", ""]
+                out += ["Approach speed (m/s) and own command flown; × = episodes that broke"]
+                out += ["the direction constraint (the run is not compliant there)."]
+            out += [
+                "",
+                f"| {label}: {controller} | " + " | ".join(scenarios) + " |",
+                "|---|" + "---|" * len(scenarios),
+            ]
+            for run_id, means in per_run:
+                cells = []
+                for scenario in scenarios:
+                    m = means.get((controller, scenario))
+                    if m is None:
+                        cells.append("—")
+                        continue
+                    broke = f"× {m['violating']} violating: " if m["violating"] else ""
+                    cells.append(f"{broke}{m['speed']:.1f} ({_percent(m['own'])})")
+                out.append(f"| run {run_id} | " + " | ".join(cells) + " |")
+    return out
+
+
 ALL_GROUPS = "(every group)"
 SAME = ("runs", "mean_approach_speed", "iqm_approach_speed", "ci95_low", "ci95_high")
 SAME += ("compliant_runs", "violating_episodes", "joined_fraction", "worst_time_to_join")
@@ -179,9 +221,10 @@ def markdown(
     skipped: list[str],
     mismatch: list[str],
     improvements: list[dict] | None = None,
+    per_run: list[str] | None = None,
 ) -> str:
     """``compare.md``: the grouping keys, an environment-mismatch warning, the table, the
-    probability of improvement, the skips."""
+    probability of improvement, every run's own numbers (``per_run_markdown``), the skips."""
 
     def num(v, digits=1):
         return "—" if v is None else f"{v:.{digits}f}"
@@ -197,8 +240,8 @@ def markdown(
     out += [
         "",
         "| group | controller | scenario | runs | approach speed (m/s): mean | IQM [95 % CI] | "
-        "compliant runs | joined | worst time to join (s) | wall time (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "compliant runs | joined | own command flown | worst time to join (s) | wall time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         ci = "" if r["ci95_low"] is None else f" [{r['ci95_low']:.1f}, {r['ci95_high']:.1f}]"
@@ -206,7 +249,8 @@ def markdown(
             f"| {r['group']} | {r['controller']} | {r['scenario']} | {r['runs']} | "
             f"{r['mean_approach_speed']:.1f} | {r['iqm_approach_speed']:.1f}{ci} | "
             f"{r['compliant_runs']}/{r['runs']} | "
-            f"{100 * r['joined_fraction']:.1f} % | {num(r['worst_time_to_join'], 0)} | "
+            f"{100 * r['joined_fraction']:.1f} % | {_percent(r['own_share'])} | "
+            f"{num(r['worst_time_to_join'], 0)} | "
             f"{num(r['mean_wall_time'], 0)} |"
         )
     few = sorted({r["group"] for r in rows if r["runs"] < MIN_SEEDS})
@@ -217,6 +261,7 @@ def markdown(
             "few is no evidence that one variant beats another; run more seeds.",
         ]
     out += improvement_markdown(improvements or [])
+    out += per_run or []
     if skipped:
         out += ["", "Skipped (not comparable):", *[f"- {s}" for s in skipped]]
     return "\n".join(out) + "\n"
