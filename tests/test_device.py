@@ -8,6 +8,7 @@ CUDA tests run where torch sees a GPU (``experiments/benchmark_gpu.py`` prepares
 """
 
 import contextlib
+import warnings
 
 import pytest
 import torch
@@ -154,3 +155,25 @@ def test_cuda_training_runs(tmp_path):
 
     summary = train(train_config(*TINY_TRAIN, "device=cuda"), tmp_path)
     assert (tmp_path / "policy.pt").exists() and summary
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_whole_batches_are_said_once_not_warned(workers, capsys):
+    """TorchRL collects whole batches and warns twice when the frame counts are not
+    multiples of the batch (the shipped recipes' 300 000 and 5 000 are not): rlctl says
+    what it will collect in one line instead, in process and with worker processes."""
+    cfg = train_config(*TINY_TRAIN, f"collector.workers={workers}")
+    env = make_train_env(cfg)
+    actor = make_actor(cfg)
+    with torch.no_grad():
+        actor(env.reset())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        collector = make_collector(cfg, env, actor, 1000, 300, cfg.seed)
+        collector.shutdown()
+    assert not [w for w in caught if "frames_per_batch" in str(w.message)], caught
+    said = capsys.readouterr().out
+    assert "collecting 1024 frames (1000 to go, whole batches of 256)" in said
+    assert "the first 512 with random actions" in said
+    make_collector(cfg, env, actor, 1024, 256, cfg.seed).shutdown()  # whole: nothing said
+    assert "collecting" not in capsys.readouterr().out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+import warnings
 from functools import partial
 
 import torch
@@ -11,6 +12,7 @@ from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.modules import MLP, ValueOperator
 
 from rlctl.envs.build import make_env
+from rlctl.output.console import say
 from rlctl.policies.networks import ACTIVATION
 from rlctl.schema.checks import ConfigError
 from rlctl.schema.device import resolve_device
@@ -51,6 +53,13 @@ def make_qvalue(cfg: TrainConfig, env: TransformedEnv) -> ValueOperator:
     return ValueOperator(net, in_keys=["observation", "action"])
 
 
+ROUNDING_WARNINGS = (
+    r"total_frames \(\d+\) is not exactly divisible by frames_per_batch",
+    r"init_random_frames \(\d+\) is not exactly a multiple of frames_per_batch",
+)
+"""TorchRL's warnings that it collects whole batches: ``make_collector`` says it once itself."""
+
+
 def make_collector(
     cfg: TrainConfig, env, actor, total_frames: int, init_random_frames: int, worker_seed: int
 ):
@@ -60,7 +69,24 @@ def make_collector(
     batched env of ``num_envs / workers`` drones; worker k's env and torch RNG (its
     exploration noise) are seeded ``worker_seed + k`` where it is built. Batches come back
     stacked ``[workers, envs, time]``; ``frames_per_batch`` counts all workers' frames once.
+    Frame counts are rounded up to whole batches, as TorchRL collects: one line says so
+    (in place of TorchRL's two UserWarnings, which the shipped recipes would print on
+    every run, and which tell a user of such a recipe nothing to change).
     """
+    batch = cfg.collector.frames_per_batch
+    whole = [-(-n // batch) * batch for n in (total_frames, init_random_frames)]
+    if whole != [total_frames, init_random_frames]:
+        random = f", the first {whole[1]} with random actions" if whole[1] else ""
+        say(
+            f"collecting {whole[0]} frames ({total_frames} to go, whole batches of {batch}){random}"
+        )
+    with warnings.catch_warnings():
+        for message in ROUNDING_WARNINGS:
+            warnings.filterwarnings("ignore", message=message, category=UserWarning)
+        return _collector(cfg, env, actor, total_frames, init_random_frames, worker_seed)
+
+
+def _collector(cfg, env, actor, total_frames, init_random_frames, worker_seed):
     c = cfg.collector
     common = dict(
         frames_per_batch=c.frames_per_batch,
