@@ -30,6 +30,10 @@ def test_a_whole_run_is_read(tmp_path):
         ([ROW.format(i=0), ROW.format(i=1) + ",extra"], "line 3"),
         ([ROW.format(i=0), ROW.format(i=1).replace(",1,300,0,1,", ",1,,0,1,")], "line 3"),
         ([ROW.format(i=0), ROW.format(i=1).replace(",1,300,0,1,", ",yes,300,0,1,")], "line 3"),
+        (
+            [ROW.format(i=0), ROW.format(i=1).replace(",300,0,1,0,0,0,", ",300,0,x,0,0,0,")],
+            "line 3",
+        ),
     ],
 )
 def test_a_damaged_run_is_refused_naming_why(tmp_path, rows, message):

@@ -137,6 +137,8 @@ def checked_metrics(path: Path, config: dict) -> list[dict]:
             ok = ok and row["compliant"] in ("0", "1") and row["success"] in ("0", "1")
             if ok and row["success"] == "1":
                 float(row["time_to_join"])
+            if ok and row.get("own_share"):  # empty: a controller without attribution
+                float(row["own_share"])
         except (TypeError, ValueError):
             ok = False
         if not ok:

@@ -61,8 +61,9 @@ def comparison_rows(groups: dict[str, list[Run]]) -> list[dict]:
     ``ci95_low``/``ci95_high`` (the IQM's interval) are None for a single run;
     ``worst_time_to_join`` (s) is None unless every episode of every run joined;
     ``mean_wall_time`` (s) averages the group's training runs; ``own_share`` is the mean
-    share of steps whose command the controller itself flew (not a safeguard rule), None
-    for runs from before the attribution columns.
+    share of steps on which the controller's own heading was flown (the direction and
+    convergence rules did not override it; ``metrics.csv``'s ``own_share``), None for runs
+    from before the attribution columns.
     """
     rows = []
     for label, runs in groups.items():
@@ -107,9 +108,9 @@ def is_learned(controller: str) -> bool:
 
 
 def improvement_rows(groups: dict[str, list[Run]]) -> list[dict]:
-    """Per group, scenario, learned controller and baseline: the probability that a run's
-    learned controller is faster than the same run's baseline (a run = one seed; within a
-    run, every controller flies that run's episodes), with its bootstrap interval."""
+    """Per group, scenario, learned controller and baseline: the probability that a run of
+    the learned controller is faster than a run of the baseline, over every pair of runs (a
+    run = one seed; rliable's unpaired definition), with its bootstrap interval."""
     rows = []
     for label, runs in groups.items():
         per_run = [run_means(r) for r in runs]
@@ -138,8 +139,9 @@ def improvement_markdown(rows: list[dict]) -> list[str]:
         "",
         "## Probability of improvement",
         "",
-        "P(a run's learned controller is faster than its baseline), ties counting half "
-        "(rliable's definition; 0.5 = no difference, 1 = every seed faster).",
+        "P(a run of the learned controller is faster than a run of the baseline), over every "
+        "pair of runs, ties counting half (rliable's definition; 0.5 = no difference, "
+        "1 = every run faster than every baseline run).",
         "",
         "| group | scenario | controller | baseline | runs | P [95 % CI] |",
         "|---|---|---|---|---|---|",
@@ -168,8 +170,8 @@ def per_run_markdown(groups: dict[str, list[Run]]) -> list[str]:
         for controller in sorted({c for c, _ in keys if is_learned(c)}):
             if not out:
                 out += ["", "## Per run", ""]
-                out += ["Approach speed (m/s) and own command flown; × = episodes that broke"]
-                out += ["the direction constraint (the run is not compliant there)."]
+                out += ["Approach speed (m/s), own heading flown and episodes not joined;"]
+                out += ["× = episodes that broke the direction constraint (not compliant)."]
             out += [
                 "",
                 f"| {label}: {controller} | " + " | ".join(scenarios) + " |",
@@ -183,7 +185,9 @@ def per_run_markdown(groups: dict[str, list[Run]]) -> list[str]:
                         cells.append("—")
                         continue
                     broke = f"× {m['violating']} violating: " if m["violating"] else ""
-                    cells.append(f"{broke}{m['speed']:.1f} ({_percent(m['own'])})")
+                    late = m["episodes"] - m["joined"]
+                    late = f", {late} not joined" if late else ""
+                    cells.append(f"{broke}{m['speed']:.1f} ({_percent(m['own'])}{late})")
                 out.append(f"| run {run_id} | " + " | ".join(cells) + " |")
     return out
 
@@ -191,6 +195,7 @@ def per_run_markdown(groups: dict[str, list[Run]]) -> list[str]:
 ALL_GROUPS = "(every group)"
 SAME = ("runs", "mean_approach_speed", "iqm_approach_speed", "ci95_low", "ci95_high")
 SAME += ("compliant_runs", "violating_episodes", "joined_fraction", "worst_time_to_join")
+SAME += ("own_share",)
 
 
 def _shared_once(rows: list[dict], n_groups: int) -> list[dict]:

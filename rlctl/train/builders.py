@@ -75,8 +75,11 @@ def make_collector(
     """
     batch = cfg.collector.frames_per_batch
     whole = [-(-n // batch) * batch for n in (total_frames, init_random_frames)]
+    random_frames = min(whole[1], whole[0])
     if whole != [total_frames, init_random_frames]:
-        random = f", the first {whole[1]} with random actions" if whole[1] else ""
+        # a Ray worker rounds its own share of the random frames: not said for Ray
+        told = random_frames and cfg.collector.backend != "ray"
+        random = f", the first {random_frames} with random actions" if told else ""
         say(
             f"collecting {whole[0]} frames ({total_frames} to go, whole batches of {batch}){random}"
         )
