@@ -60,6 +60,12 @@ ROUNDING_WARNINGS = (
 """TorchRL's warnings that it collects whole batches: ``make_collector`` says it once itself."""
 
 
+def whole_batches(frames: int, batch: int) -> int:
+    """``frames`` rounded up to whole batches: what a TorchRL collector collects (its total
+    and its random-action frames alike)."""
+    return -(-frames // batch) * batch
+
+
 def make_collector(
     cfg: TrainConfig, env, actor, total_frames: int, init_random_frames: int, worker_seed: int
 ):
@@ -74,7 +80,7 @@ def make_collector(
     every run, and which tell a user of such a recipe nothing to change).
     """
     batch = cfg.collector.frames_per_batch
-    whole = [-(-n // batch) * batch for n in (total_frames, init_random_frames)]
+    whole = [whole_batches(n, batch) for n in (total_frames, init_random_frames)]
     random_frames = min(whole[1], whole[0])
     if whole != [total_frames, init_random_frames]:
         # a Ray worker rounds its own share of the random frames: not said for Ray
@@ -90,6 +96,7 @@ def make_collector(
 
 
 def _collector(cfg, env, actor, total_frames, init_random_frames, worker_seed):
+    """``make_collector``'s collector itself, in process or over workers."""
     c = cfg.collector
     common = dict(
         frames_per_batch=c.frames_per_batch,

@@ -29,7 +29,7 @@ from rlctl.schema.train import TrainConfig, eval_config_for
 from rlctl.train import checkpoint as ckpt
 from rlctl.train import in_flight
 from rlctl.train.algorithm import make_algorithm
-from rlctl.train.builders import make_collector, make_train_env
+from rlctl.train.builders import make_collector, make_train_env, whole_batches
 from rlctl.train.log import TrainCsv, fmt, hyperparameters, run_name
 
 
@@ -144,8 +144,8 @@ class Trainer:
         """The random-action frames, then the learning frames, each its own bar: the
         first phase runs many times faster, so one bar's ETA would be wrong in it."""
         cfg, s = self.cfg, self.state
-        batch = cfg.collector.frames_per_batch  # the collector acts at random by whole batches
-        random_end = -(-self.algo.init_random_frames // batch) * batch
+        # the collector acts at random by whole batches
+        random_end = whole_batches(self.algo.init_random_frames, cfg.collector.frames_per_batch)
         random_end = min(random_end, cfg.collector.total_frames)
         in_random = s.frames < random_end
         return progress(
