@@ -331,7 +331,7 @@ def test_reachable_horizon_holds_for_simulated_flights():
     for t in range(steps):  # the float32 controller and simulator, as an eval flies them
         rel = torch.stack((x - lim.swarm_speed * t * lim.dt, y, heading), -1).double()
         cmd_h, cmd_s = replayed_commands(subject, controller, rel, safeguarded=False)
-        x, y, heading, speed, bad = integrate(
+        x, y, heading, speed, bad, _ = integrate(
             x, y, heading, speed, zero, zero, cmd_h.float(), cmd_s.float(), lim
         )
         assert not (bad & (t < horizon[cell])).any(), t

@@ -2,7 +2,8 @@
 
 import pytest
 
-from rlctl.compare.runs import CompareError, discover, group_runs
+from rlctl.compare import plots
+from rlctl.compare.runs import CompareError, Run, discover, group_runs
 from rlctl.compare.table import ALL_GROUPS, comparison_rows, markdown, per_run_markdown
 from rlctl.evaluate.report import CSV_COLUMNS
 
@@ -107,3 +108,14 @@ def test_who_flew_is_averaged_and_every_run_is_shown(tmp_path):
     assert "| 37.5 % |" in text
     assert "| run a | 90.0 (50.0 %) |" in text
     assert "| run b | × 1 violating: 70.0 (25.0 %) |" in text
+
+
+def test_the_figure_has_a_learning_curve_panel_only_when_a_run_trained(monkeypatch, tmp_path):
+    panels = []
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path, dpi: panels.append(len(fig.axes)))
+    metrics = [{"scenario": s, "controller": "rl", "approach_speed": "90.0"} for s in "ab"]
+    evaluated = Run(tmp_path, "e", {}, metrics)
+    trained = Run(tmp_path, "t", {}, metrics, [{"frames": "256", "eval_approach_speed": "80.0"}])
+    plots.comparison_figure(tmp_path / "x.png", {"eval": [evaluated]})
+    plots.comparison_figure(tmp_path / "y.png", {"eval": [evaluated], "train": [trained]})
+    assert panels == [2, 3]  # the curves panel comes first, only with a trained run

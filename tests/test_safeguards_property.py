@@ -2,6 +2,7 @@
 
 import copy
 import math
+from dataclasses import replace
 
 import torch
 from hypothesis import HealthCheck, given, settings
@@ -13,8 +14,16 @@ from rlctl.controllers.safeguards import with_safeguards
 from rlctl.envs.build import make_env
 from rlctl.evaluate.flight import run_episodes
 from rlctl.policies.registry import ControllerContext, make_controller
-from rlctl.schema.env import EnvSpec, turn_following_edge, validate_env, validate_scenario
-from rlctl.sim.physics import min_turn_radius
+from rlctl.schema.control import CONE_SLACK
+from rlctl.schema.env import (
+    EnvSpec,
+    least_roll_rate,
+    tightest_turn,
+    turn_following_edge,
+    validate_env,
+    validate_scenario,
+)
+from rlctl.sim.physics import min_turn_radius, roll_lag
 
 from .conftest import POLICY, eval_config
 
@@ -60,6 +69,31 @@ policies = st.one_of(
 )
 
 
+# Roll dynamics (half the examples): the cone margin (deg) and how far above the least
+# roll rate the validator accepts (``least_roll_rate``) the drone rolls, as a fraction;
+# never under ROLL_FLOOR, where a join on close_up's 5 m takes longer than the time limit
+# (progress under the safeguards, unlike the constraint, is bounded by the test's budget).
+ROLL_FLOOR = 20.0
+rolls = st.one_of(st.none(), st.tuples(st.floats(10.0, 30.0), st.floats(0.0, 1.0)))
+
+
+def _with_roll(env_spec, sc, control, roll):
+    """Put ``env_spec`` at ``roll``'s rate above the validator's least on ``sc``, with the
+    spawn headings narrowed to what it accepts and the sub-steps raised until a roll rate
+    fits (as the validator's message says); (env_spec, sc, control)."""
+    margin, above = roll
+    control = replace(control, cone_margin=margin)
+    rate = env_spec.swarm_speed / tightest_turn(sc)
+    room = math.radians(margin) - CONE_SLACK
+    while (least := least_roll_rate(env_spec.limits(), rate, room)) is None:
+        env_spec.substeps += 1
+    env_spec.roll_rate = max(least * (1 + 1e-3), ROLL_FLOOR) * (1 + above)
+    drift = math.degrees(roll_lag(env_spec.limits(), rate)[1])
+    widest = min(90.0 - drift, max(abs(a) for a in sc.rel_heading))
+    sc.rel_heading = [-widest, widest]
+    return env_spec, sc, control
+
+
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     scenario=st.sampled_from(SCENARIOS),
@@ -67,10 +101,14 @@ policies = st.one_of(
     policy=policies,
     seed=st.integers(0, 99),
     at_edge=st.booleans(),
+    roll=rolls,
 )
-def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, policy, seed, at_edge):
+def test_any_policy_with_safeguards_joins_without_violation(
+    scenario, phys, policy, seed, at_edge, roll
+):
     """Physics at the validator's edges: ``at_edge`` puts every swarm turn at the tightest
-    radius it accepts, the sub-steps are 0-2 above their least; dt 0.5-10 s, a_max 1-20."""
+    radius it accepts, the sub-steps are 0-2 above their least; dt 0.5-10 s, a_max 1-20;
+    with roll dynamics, the roll rate 0-100 % above its least at a cone margin of 10-30 deg."""
     vs = phys["swarm_speed"]
     env_spec = EnvSpec(
         swarm_speed=vs,
@@ -93,16 +131,19 @@ def test_any_policy_with_safeguards_joins_without_violation(scenario, phys, poli
     edge = turn_following_edge(sc, env_spec, CFG.control)
     env_spec.substeps = edge.substeps + phys["substeps_above_edge"]
     env_spec.a_max = phys["a_max"]
+    control = CFG.control
+    if roll is not None:
+        env_spec, sc, control = _with_roll(env_spec, sc, control, roll)
     validate_env(env_spec)
-    validate_scenario("scenario", sc, env_spec, CFG.control)
+    validate_scenario("scenario", sc, env_spec, control)
     env = make_env(env_spec, sc, num_envs=32, seed=seed)
     lim = env.base_env.limits
     if policy in ("random", "shipped"):
-        ctx = ControllerContext(lim, CFG.control, CFG.safeguards, policy=str(POLICY))
+        ctx = ControllerContext(lim, control, CFG.safeguards, policy=str(POLICY))
         guarded = make_controller("random+safeguards" if policy == "random" else "rl", ctx, seed)
     else:
         inner = TensorDictModule(Constant(policy), in_keys=["speed"], out_keys=["action"])
-        guarded = with_safeguards(inner, lim, CFG.control, CFG.safeguards)
+        guarded = with_safeguards(inner, lim, control, CFG.safeguards)
     batch = run_episodes(env, guarded, zigzag_threshold=5.0)
     assert batch.metrics["success"].all(), (scenario, policy, batch.metrics["final_distance"])
     assert (batch.metrics["direction_violations"] == 0).all()

@@ -1,5 +1,7 @@
 """SUPERVISED RL: the allocation map is checked, applied, logged and drawn."""
 
+from types import SimpleNamespace
+
 import pytest
 import torch
 from rerun.chunk import RrdReader
@@ -9,15 +11,16 @@ from rlctl.analysis.discrete import discretize
 from rlctl.controllers.baselines import proportional_command
 from rlctl.controllers.supervisor import zone_index
 from rlctl.evaluate.job import run_eval
-from rlctl.policies.files import write_payload
+from rlctl.policies.files import TRUST_MAP_FORMAT, read_payload, write_payload
+from rlctl.policies.learned import load_trust_map
 from rlctl.policies.registry import ControllerContext, make_controller
-from rlctl.schema.checks import ConfigError
+from rlctl.schema.checks import ArtifactError, ConfigError
 from rlctl.schema.control import ControlSpec, SafeguardSpec
 from rlctl.schema.grid import GridSpec
 from rlctl.schema.supervisor import SupervisorSpec, ZoneSpec, validate_zone_map
 from rlctl.sim.physics import FlightLimits
 
-from .conftest import COARSE, POLICY, compose_raw, eval_config
+from .conftest import COARSE, POLICY, ROOT, compose_raw, eval_config
 
 
 def zones(*specs):
@@ -136,3 +139,18 @@ def test_grid_is_needed_for_supervised():
     with pytest.raises(ConfigError, match="grid=None is invalid"):
         eval_config("controllers=[supervised]")
     assert GridSpec().shape == (41, 41, 72)
+
+
+@pytest.mark.parametrize("variant", ["sac_heading_safeguards", "sac_full_action"])
+def test_a_shipped_trust_map_loads_with_physics_keys_added_since(variant):
+    """The maps were written before ``env.roll_rate`` existed: a key they lack holds its
+    default (the point model), so they still certify the defaults, and nothing else."""
+    path = ROOT / "experiments" / "results" / f"certify_{variant}" / "trust_map.pt"
+    payload = read_payload(path, TRUST_MAP_FORMAT)
+    assert "roll_rate" not in payload["limits"]
+    grid = SimpleNamespace(spec=GridSpec(**payload["grid"]), source_sha256=payload["policy_sha256"])
+    control, safeguards = ControlSpec(**payload["control"]), SafeguardSpec(**payload["safeguards"])
+    limits = FlightLimits(**payload["limits"])
+    assert load_trust_map(path, grid, limits, control, safeguards).trusted.any()
+    with pytest.raises(ArtifactError, match="was certified with env"):
+        load_trust_map(path, grid, FlightLimits(roll_rate=60.0), control, safeguards)

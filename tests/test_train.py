@@ -237,3 +237,19 @@ def test_bad_training_input_fails_before_work(tmp_path, override, message):
 def test_ppo_batch_larger_than_a_collected_batch_is_rejected(tmp_path):
     run = _train(tmp_path / "bad", "algo=ppo", "algo.batch_size=512", check=False)
     assert "allowed in [1, collector.frames_per_batch=256]" in run.stderr
+
+
+def test_training_with_roll_dynamics_carries_them_into_its_policy(tmp_path):
+    """The bank rides through the collector, the replay buffer and the evaluations; the
+    policy file keeps the physics it was trained in (``rlctl certify`` refuses it)."""
+    run_dir = tmp_path / "rolled"
+    heading = ["scenario.train.rel_heading=[-85,85]"]  # +-90 is outside roll's spawn domain
+    _train(run_dir, "experiment=sac_heading_safeguards", "env.roll_rate=90", *heading)
+    _, train_cfg = load_rl_controller(run_dir / "policy.pt", FlightLimits())
+    assert train_cfg.env.roll_rate == 90.0
+    rows = (run_dir / "eval" / "metrics.csv").read_text().splitlines()
+    assert len(rows) > 1
+    certify = [RLCTL, "certify", f"policy={run_dir}"]
+    refused = subprocess.run(certify, capture_output=True, text=True, cwd=tmp_path)
+    assert refused.returncode == 2 and "env.roll_rate" in refused.stderr
+    assert not (tmp_path / "outputs").exists()

@@ -17,6 +17,7 @@ from rlctl.apps.preflight import (
     lock_run_dir,
 )
 from rlctl.cli import main
+from rlctl.policies.files import read_policy, write_payload
 from rlctl.schema.checks import ConfigError
 from rlctl.train.checkpoint import latest_checkpoint, restore_best_policy, save_checkpoint
 
@@ -29,6 +30,15 @@ CASES = [
     (["eval", "+env.vmin=80"], "env.vmin=80 is invalid: allowed a key of"),
     (["eval", "env.warp=1"], "Key 'warp' not in 'EnvSpec'"),
     (["eval", "env.dt=fast"], "could not be converted to Float"),
+    (["eval", "env.roll_rate=0"], "env.roll_rate=0.0 is invalid: allowed > 0 deg/s, or null"),
+    (
+        ["eval", "env.roll_rate=60", "scenarios=[turning]"],
+        "env.roll_rate=60.0 is invalid: allowed >= 1053.6 deg/s: on scenario.turning's",
+    ),
+    (
+        ["eval", "env.roll_rate=60", "scenarios=[full_trajectory]"],
+        "scenario.full_trajectory.rel_heading=[-90.0, 90.0] is invalid: allowed within +-88.75",
+    ),
     (["eval", "controllers=[magic]"], "controllers='magic' is invalid: allowed one of"),
     (["eval", "controllers=[]"], "controllers=[] is invalid: allowed a non-empty list"),
     (["eval", "controllers=[optimal+safeguards]"], "controllers='optimal+safeguards'"),
@@ -318,3 +328,18 @@ def test_an_optional_group_takes_every_existing_option_and_glob_sweeps():
         check_optional_groups("train", overrides)  # no ConfigError
     with pytest.raises(ConfigError, match="experiment='nope' is invalid"):
         check_optional_groups("train", ["experiment=nope"])
+
+
+def test_certify_refuses_a_policy_trained_with_roll_dynamics(tmp_path, capsys):
+    """Its reachability flies the point model, so its proofs would not be about that drone."""
+    payload = read_policy(POLICY)
+    payload["config"] = payload["config"].replace(
+        "  substeps: 5\n", "  substeps: 5\n  roll_rate: 60.0\n"
+    )
+    write_payload(tmp_path / "rolled.pt", payload)
+    run_dir = tmp_path / "run"
+    with pytest.raises(SystemExit) as exit_:
+        main(["certify", f"policy={tmp_path / 'rolled.pt'}", f"hydra.run.dir={run_dir}"])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "env.roll_rate (the policy's training physics)=60.0" in err
+    assert "\n" not in err and not run_dir.exists()

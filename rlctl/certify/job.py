@@ -38,6 +38,7 @@ from rlctl.policies.files import (
 from rlctl.policies.learned import load_actor, rl_controller
 from rlctl.policies.networks import action_size
 from rlctl.schema.certify import CertifyConfig, validate_certify
+from rlctl.schema.checks import require
 from rlctl.sim.scenario import ScenarioSpec
 
 
@@ -47,6 +48,12 @@ def load_subject(path: Path):
     The float32 actor's measured errors widen the bounds (loc and action).
     """
     actor, train_cfg = load_actor(path)
+    require(
+        train_cfg.env.roll_rate is None,
+        "env.roll_rate (the policy's training physics)",
+        train_cfg.env.roll_rate,
+        "null: the reachability proofs fly the point model, not roll dynamics",
+    )
     act_dim = action_size(train_cfg)
     net = mean_network(actor, act_dim)
     error, action_error = check_against_actor(net, actor, act_dim)

@@ -17,18 +17,8 @@ def _curve(run: Run) -> dict[int, float]:
     }
 
 
-def comparison_figure(path: Path, groups: dict[str, list[Run]], controller: str = "rl") -> None:
-    """Write ``compare.png``: learning curves per group, then a box plot per scenario.
-
-    Curves: periodic eval approach speed (m/s) over frames, IQM and its 95 % bootstrap
-    interval across the runs, at the frames all of them logged. Box plots: every episode of
-    ``controller``, all runs pooled.
-    """
-    scenarios = sorted({r["scenario"] for runs in groups.values() for x in runs for r in x.metrics})
-    fig, axes = plt.subplots(
-        1, 1 + len(scenarios), figsize=(5 * (1 + len(scenarios)), 4.2), squeeze=False
-    )
-    ax = axes[0][0]
+def _learning_curves(ax, groups: dict[str, list[Run]]) -> None:
+    """Periodic eval approach speed over frames: IQM and 95 % interval across runs."""
     for label, runs in groups.items():
         curves = [_curve(r) for r in runs if _curve(r)]
         if not curves:
@@ -45,7 +35,23 @@ def comparison_figure(path: Path, groups: dict[str, list[Run]], controller: str 
     ax.grid(alpha=0.3)
     if ax.lines:  # below the axes: a legend inside covers the curves it names
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=1)
-    for ax, scenario in zip(axes[0][1:], scenarios, strict=True):
+
+
+def comparison_figure(path: Path, groups: dict[str, list[Run]], controller: str = "rl") -> None:
+    """Write ``compare.png``: learning curves per group, then a box plot per scenario.
+
+    Curves: periodic eval approach speed (m/s) over frames, IQM and its 95 % bootstrap
+    interval across the runs, at the frames all of them logged; left out when no run
+    trained (``rlctl eval`` runs only). Box plots: every episode of ``controller``, all
+    runs pooled.
+    """
+    scenarios = sorted({r["scenario"] for runs in groups.values() for x in runs for r in x.metrics})
+    trained = any(_curve(r) for runs in groups.values() for r in runs)
+    panels = int(trained) + len(scenarios)
+    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4.2), squeeze=False)
+    if trained:
+        _learning_curves(axes[0][0], groups)
+    for ax, scenario in zip(axes[0][int(trained) :], scenarios, strict=True):
         data, labels = [], []
         for label, runs in groups.items():
             speeds = [

@@ -68,7 +68,9 @@ class Optimal(nn.Module):
         self.seed = seed
         loose = scenario.end_distance >= limits.v_max * limits.dt  # see the module's doc
         substeps = min(self.spec.coarse_substeps, limits.substeps) if loose else limits.substeps
-        self.model = replace(limits, substeps=substeps)  # what the plans are integrated with
+        # What the plans are integrated with: the point model, also under roll dynamics
+        # (the plans would need each drone's bank, which a controller does not observe).
+        self.model = replace(limits, substeps=substeps, roll_rate=None)
         self.previous: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def _plans(self, keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -160,7 +162,7 @@ class Optimal(nn.Module):
             everyone[rows] = torch.stack((c * gx + s * gy, c * gy - s * gx), -1)  # swarm frame
             ph, pv = proportional_command(everyone, set_velocity, lim, self.control)
             heading[:, -1], cmd_speed[:, -1] = ph[rows], pv[rows]
-            x, y, psi, v, breaks[t] = integrate(
+            x, y, psi, v, breaks[t], _ = integrate(
                 x, y, psi, v, swarm[t], rate, heading, cmd_speed, self.model
             )
             distance = torch.hypot(x - sp_x[t + 1], y - sp_y[t + 1])

@@ -86,6 +86,8 @@ class DroneFormationEnv(EnvBase):
         obs.update({k: Unbounded(shape=n, device=dev) for k in _SCALARS + _DIAGNOSTICS})
         flag = {"n": 1, "shape": (*n, 1), "dtype": torch.bool, "device": dev}
         obs["violation"] = Binary(**flag)
+        if self.limits.roll_rate is not None:
+            obs["bank"] = Unbounded(shape=n, device=dev)  # rad, + = turning left
         obs["step_count"] = Unbounded(shape=(*n, 1), dtype=torch.int64, device=dev)
         obs["episode"] = Unbounded(shape=n, dtype=torch.int64, device=dev)
         self.observation_spec = Composite(obs, shape=n, device=dev)
@@ -127,6 +129,8 @@ class DroneFormationEnv(EnvBase):
             "step_count": torch.zeros(n, dtype=torch.int64, device=self.device),
             "episode": episode,
         }
+        if self.limits.roll_rate is not None:
+            fresh["bank"] = zeros  # wings level at the spawn
         if mask is None or not self._state:
             self._state, self._plan = fresh, plan
         else:
@@ -220,7 +224,7 @@ def observe(s: dict, rate: torch.Tensor, lim: FlightLimits) -> dict:
     dx, dy = s["x"] - s["swarm_x"], s["y"] - s["swarm_y"]
     # drone - set position, rotated into the swarm frame: R(-h)(drone - swarm) - offset.
     rx, ry = c * dx + sn * dy - ox, c * dy - sn * dx - oy
-    return {
+    out = {
         "rel_pos": _pair(rx, ry),
         "rel_heading": wrap_angle(s["heading"] - s["swarm_heading"]),
         "speed": s["speed"],
@@ -237,6 +241,9 @@ def observe(s: dict, rate: torch.Tensor, lim: FlightLimits) -> dict:
         "step_count": s["step_count"].unsqueeze(-1),
         "episode": s["episode"],
     }
+    if "bank" in s:
+        out["bank"] = s["bank"]
+    return out
 
 
 def advance(s: dict, seg_end, seg_rate, action, lim: FlightLimits, ends: tuple):
@@ -250,7 +257,7 @@ def advance(s: dict, seg_end, seg_rate, action, lim: FlightLimits, ends: tuple):
     # would keep inductor from vectorizing the sub-step loop over the drones.
     command = torch.stack((action[:, 0], action[:, 1]))
     rate = turn_rate(seg_end, seg_rate, s["time"])
-    x, y, heading, speed, violation = integrate(
+    x, y, heading, speed, violation, bank = integrate(
         s["x"],
         s["y"],
         s["heading"],
@@ -260,6 +267,7 @@ def advance(s: dict, seg_end, seg_rate, action, lim: FlightLimits, ends: tuple):
         command[0],
         command[1],
         lim,
+        s.get("bank"),
     )
     swarm_x, swarm_y, swarm_heading = advance_swarm(
         s["swarm_x"], s["swarm_y"], s["swarm_heading"], rate, lim.swarm_speed, lim.dt
@@ -278,6 +286,8 @@ def advance(s: dict, seg_end, seg_rate, action, lim: FlightLimits, ends: tuple):
         "step_count": s["step_count"] + 1,
         "episode": s["episode"],
     }
+    if bank is not None:
+        new["bank"] = bank
     out = observe(new, turn_rate(seg_end, seg_rate, new["time"]), lim)
     out["accel"] = (speed - s["speed"]) / lim.dt
     out["turn_rate"] = (heading - s["heading"]) / lim.dt

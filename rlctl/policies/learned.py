@@ -208,7 +208,8 @@ def load_trust_map(path: Path, grid: DiscretePolicy, limits, control, safeguards
             "a trust map certified on the grid's own cells (rlctl certify grid.*=...)"
         )
     for key, flown in (("env", limits), ("control", control), ("safeguards", safeguards)):
-        certified = payload["limits" if key == "env" else key]
+        # A key added since the map was written holds its default there (roll_rate: none).
+        certified = {**asdict(type(flown)()), **payload["limits" if key == "env" else key]}
         if certified != asdict(flown):
             raise ArtifactError(
                 f"supervisor.trust_map={path} was certified with {key} {certified}, this run "

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import torch
 
 from rlctl.schema.checks import check_range, require
 from rlctl.schema.control import CONE_SLACK, ControlSpec
-from rlctl.sim.physics import FlightLimits, min_turn_radius
+from rlctl.sim.physics import FlightLimits, min_turn_radius, roll_lag
 from rlctl.sim.scenario import ScenarioSpec
 
 
@@ -56,6 +56,8 @@ def validate_env(env: EnvSpec) -> None:
     )
     for key in ("substeps", "max_steps"):
         require(getattr(env, key) >= 1, f"env.{key}", getattr(env, key), ">= 1")
+    if env.roll_rate is not None:
+        require(env.roll_rate > 0, "env.roll_rate", env.roll_rate, "> 0 deg/s, or null")
 
 
 def validate_scenario(
@@ -115,6 +117,8 @@ def validate_scenario(
             "tighter than the straights' slight curve)",
         )
     _check_turn_following(key, sc, env, control or ControlSpec())
+    if env.roll_rate is not None:
+        _check_roll(key, sc, env, control or ControlSpec())
 
 
 def _check_turn_following(key: str, sc: ScenarioSpec, env: EnvSpec, control: ControlSpec) -> None:
@@ -149,15 +153,67 @@ class TurnFollowingEdge:
     """The scenario's tightest swarm turn (m)."""
 
 
+def tightest_turn(sc: ScenarioSpec) -> float:
+    """Radius of the scenario's tightest swarm turn, the straights' slight curve included (m)."""
+    sw = sc.swarm
+    return min(sw.curve_radius_min, sw.turn_radius[0] if sw.turns[1] > 0 else math.inf)
+
+
 def turn_following_edge(sc: ScenarioSpec, env: EnvSpec, control: ControlSpec) -> TurnFollowingEdge:
     """Where ``_check_turn_following``'s bound lies (the property test samples there)."""
-    sw = sc.swarm
-    radius = min(sw.curve_radius_min, sw.turn_radius[0] if sw.turns[1] > 0 else math.inf)
+    radius = tightest_turn(sc)
     margin = math.radians(control.cone_margin)
     margin = min(margin, 2 * (margin - CONE_SLACK))  # both edges let through with the slack
     per_step = env.swarm_speed / radius * env.dt
     substeps = math.floor(per_step / margin * (1 + 1e-6)) + 1  # float32 flies it: a hair over
     return TurnFollowingEdge(substeps, radius)
+
+
+def _check_roll(key: str, sc: ScenarioSpec, env: EnvSpec, control: ControlSpec) -> None:
+    """Roll dynamics against the cone margin and the spawn headings (``roll_lag``, derived
+    in ``docs/methods.md``): how far the heading may go past the cone's edge must stay
+    inside the margin the direction rule leaves, and a spawn's drift inside the constraint."""
+    limits, radius = env.limits(), tightest_turn(sc)
+    rate = env.swarm_speed / radius
+    room = math.radians(control.cone_margin) - CONE_SLACK
+    beyond_edge, drift = roll_lag(limits, rate)
+    if beyond_edge >= room:
+        least = least_roll_rate(limits, rate, room)
+        allowed = f">= {least:.1f} deg/s" if least is not None else "none at these env.substeps"
+        require(
+            False,
+            "env.roll_rate",
+            env.roll_rate,
+            f"{allowed}: on {key}'s tightest turn (radius {radius:.0f} m) the heading may go "
+            f"{math.degrees(beyond_edge):.1f} deg past the cone's edge, more than "
+            f"control.cone_margin={control.cone_margin:g} deg leaves (or raise the margin or "
+            "env.substeps)",
+        )
+    widest = 90.0 - math.degrees(drift)
+    require(
+        max(abs(a) for a in sc.rel_heading) <= widest,
+        f"{key}.rel_heading",
+        list(sc.rel_heading),
+        f"within +-{widest:.2f} deg: with env.roll_rate={env.roll_rate:g} a drone spawned wings "
+        f"level may drift {math.degrees(drift):.2f} deg before it out-turns the swarm",
+    )
+
+
+def least_roll_rate(limits: FlightLimits, swarm_rate: float, room: float) -> float | None:
+    """The least roll rate (deg/s) whose ``roll_lag`` fits in ``room`` (rad), to 0.1 %;
+    None if none does (the lag's floor, 2 h swarm_rate plus one sub-step's turn, is past it).
+    The lag falls as the roll rate grows, so a bisection finds the edge."""
+
+    def lag(p: float) -> float:
+        return roll_lag(replace(limits, roll_rate=p), swarm_rate)[0]
+
+    low, high = 1e-2, 1e7
+    if lag(high) >= room:
+        return None
+    while high > low * 1.001:
+        mid = math.sqrt(low * high)
+        low, high = (low, mid) if lag(mid) < room else (mid, high)
+    return high
 
 
 SPAWN_OUTSIDE_MIN = 0.1

@@ -15,6 +15,9 @@ from dataclasses import dataclass
 
 import torch
 
+GRAVITY = 9.80665
+"""Standard gravity (m/s^2): a coordinated turn at bank phi has lateral acceleration g tan(phi)."""
+
 
 @dataclass
 class FlightLimits:
@@ -39,6 +42,11 @@ class FlightLimits:
     substeps: int = 5
     """Integration sub-steps per control step; at least what the direction guarantee needs
     (the validator names the bound)."""
+    roll_rate: float | None = None
+    """Roll dynamics (deg/s): the largest rate at which the bank angle changes, within the
+    bank of a coordinated turn at a_lat_max, atan(a_lat_max / g); the drone then turns at
+    g tan(bank) / v (``banked_step``). None: the paper's point model, whose turn rate jumps
+    to its limit at once."""
 
     @property
     def max_turn_rate(self) -> float:
@@ -103,11 +111,106 @@ def step_limits(
     a_lat_max (at the larger of the two speeds of the sub-step), and the speed stays within
     [v_min, v_max]. Returns the new heading, the new speed and the heading change.
     """
-    dv = (target_speed - speed).clamp(-limits.a_max * h, limits.a_max * h)
-    new_speed = (speed + dv).clamp(limits.v_min, limits.v_max)
+    new_speed = _speed_step(speed, target_speed, limits, h)
     max_turn = (limits.a_lat_max * h) / torch.maximum(speed, new_speed)
     turn = torch.clamp(wrap_angle(target_heading - heading), min=-max_turn, max=max_turn)
     return heading + turn, new_speed, turn
+
+
+def _speed_step(speed, target_speed, limits: FlightLimits, h: float) -> torch.Tensor:
+    """Speed toward its target by at most a_max h, within [v_min, v_max]."""
+    dv = (target_speed - speed).clamp(-limits.a_max * h, limits.a_max * h)
+    return (speed + dv).clamp(limits.v_min, limits.v_max)
+
+
+def bank_limit(limits: FlightLimits) -> float:
+    """Steepest bank of the roll-dynamics model (rad): a coordinated turn at a_lat_max."""
+    return math.atan(limits.a_lat_max / GRAVITY)
+
+
+def _roll_out_rate(limits: FlightLimits) -> float:
+    """v_min p / g (1/rad): ``roll_out_turn`` is -ln cos(bank) over this."""
+    return limits.v_min * math.radians(limits.roll_rate) / GRAVITY
+
+
+def roll_out_turn(bank: torch.Tensor, limits: FlightLimits) -> torch.Tensor:
+    """Most the heading turns while the wings roll level from ``bank`` (rad).
+
+    Rolling at the limit p, the bank falls as phi - p t, and the heading turns by the
+    integral of g tan(phi - p t) / v dt = (g / (v p)) (-ln cos phi); at v_min, the slowest
+    speed, that bounds any roll-out whatever the speed does meanwhile. The sub-stepped
+    roll-out (``banked_step`` turns at each sub-step's end bank) turns less: its sum is a
+    lower Riemann sum of the same integral.
+    """
+    return -torch.log(torch.cos(bank)) / _roll_out_rate(limits)
+
+
+def banked_step(
+    heading: torch.Tensor,
+    speed: torch.Tensor,
+    bank: torch.Tensor,
+    target_heading: torch.Tensor,
+    target_speed: torch.Tensor,
+    limits: FlightLimits,
+    h: float,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One sub-step of the roll-dynamics model: (heading, speed, heading change, bank).
+
+    The bank phi moves by at most p h (p = ``roll_rate``) within +-``bank_limit``; the drone
+    turns by g tan(phi) h / v, phi the sub-step's end bank and v its larger speed, so the
+    lateral acceleration g tan(phi) stays within a_lat_max (to float rounding) as in
+    ``step_limits``. The heading-hold autopilot banks toward the target as steeply as it may
+    while it can still roll level before reaching it: with E the heading error, it demands
+    the bank that turns exactly E in this sub-step when that is within p h (the next
+    sub-step then levels without turning), else the steepest bank whose ``roll_out_turn``
+    fits in what is left of E after this sub-step's largest turn, and at least p h (a bank
+    within p h levels without turning, so it is safe, and the heading never stalls short
+    of the target). So from wings level the heading never passes a still target; when the
+    target moves toward the heading (a new command, or the swarm turning against the
+    drone) it may pass the new one by up to a roll-out, but never the earlier target it
+    was rolling toward, less what the target itself moved meanwhile. With p -> inf it is
+    ``step_limits`` (tested).
+    """
+    new_speed = _speed_step(speed, target_speed, limits, h)
+    v = torch.maximum(speed, new_speed)
+    roll = math.radians(limits.roll_rate) * h
+    steepest = bank_limit(limits)
+    error = wrap_angle(target_heading - heading)
+    side = torch.where(error < 0, -1.0, 1.0)
+    gap = error.abs()
+    toward = bank * side  # bank toward the target (negative: away from it)
+    high = (toward + roll).clamp(max=steepest)
+    low = (toward - roll).clamp(min=-steepest)
+    land = torch.atan(gap * v / (GRAVITY * h))
+    left = (gap - GRAVITY * h * torch.tan(high.clamp(min=0.0)) / v).clamp(min=0.0)
+    approach = torch.acos(torch.exp(-left * _roll_out_rate(limits)))  # roll_out_turn^-1
+    demand = torch.where(land <= roll, land, approach.clamp(min=roll))
+    toward = torch.minimum(torch.maximum(demand, low), high)
+    turn = side * (GRAVITY * h) * torch.tan(toward) / v
+    return heading + turn, new_speed, turn, side * toward
+
+
+def roll_lag(limits: FlightLimits, swarm_rate: float) -> tuple[float, float]:
+    """How far past a cone edge the roll dynamics can carry the heading relative to the
+    swarm, every command being inside the cone (rad), and how far a drone spawned wings
+    level drifts from its spawn heading; the swarm turns at |rate| <= ``swarm_rate``.
+
+    Derived in ``docs/methods.md`` (the guarantee under roll dynamics): a bank of
+    b_s = atan(v_max swarm_rate / g) out-turns the swarm at any speed; past the edge by more
+    than U = ``roll_out_turn(b_s)`` + g h tan(phi_max) / v_min the autopilot demands at
+    least b_s, and it gets there within b_s / p + h of wings level; a wrong-way bank levels
+    within phi_max / p + h and, by the anticipation, goes past the edge only by what the
+    swarm turned meanwhile. So the excursion stays within
+    L = U + swarm_rate ((b_s + phi_max) / p + 2 h), and a spawn's within
+    swarm_rate (b_s / p + 2 h).
+    """
+    h = limits.dt / limits.substeps
+    p, steepest = math.radians(limits.roll_rate), bank_limit(limits)
+    hold = math.atan(limits.v_max * swarm_rate / GRAVITY)
+    lazy = -math.log(math.cos(hold)) / _roll_out_rate(limits)
+    lazy += GRAVITY * h * math.tan(steepest) / limits.v_min
+    beyond_edge = lazy + swarm_rate * ((hold + steepest) / p + 2 * h)
+    return beyond_edge, swarm_rate * (hold / p + 2 * h)
 
 
 def integrate(
@@ -120,27 +223,36 @@ def integrate(
     cmd_rel_heading: torch.Tensor,
     cmd_speed: torch.Tensor,
     limits: FlightLimits,
+    bank: torch.Tensor | None = None,
 ):
     """Fly one control step of ``limits.substeps`` sub-steps under a constant command.
 
     The command heading is relative to the swarm, whose heading turns at ``swarm_rate``
-    (constant over the step). Returns the drone's new (x, y, heading, speed) and whether the
-    direction constraint cos(heading - swarm heading) >= 0 broke at any sub-step.
+    (constant over the step). Returns the drone's new (x, y, heading, speed), whether the
+    direction constraint cos(heading - swarm heading) >= 0 broke at any sub-step, and the
+    new bank: with ``limits.roll_rate`` set, ``bank`` is the state of the roll dynamics
+    (``banked_step``); without, it is None in and out.
     """
+    if (bank is None) != (limits.roll_rate is None):
+        raise ValueError("a bank goes with roll dynamics (limits.roll_rate), and only with them")
     h = limits.dt / limits.substeps
     violation = torch.zeros_like(speed, dtype=torch.bool)
     for k in range(1, limits.substeps + 1):
         sw = swarm_heading + swarm_rate * (k * h)
-        new_heading, new_speed, turn = step_limits(
-            heading, speed, sw + cmd_rel_heading, cmd_speed, limits, h
-        )
+        target = sw + cmd_rel_heading
+        if bank is None:
+            new_heading, new_speed, turn = step_limits(heading, speed, target, cmd_speed, limits, h)
+        else:
+            new_heading, new_speed, turn, bank = banked_step(
+                heading, speed, bank, target, cmd_speed, limits, h
+            )
         mid = heading + 0.5 * turn
         ds = (0.5 * h) * (speed + new_speed)
         x = x + ds * torch.cos(mid)
         y = y + ds * torch.sin(mid)
         heading, speed = new_heading, new_speed
         violation |= wrap_angle(heading - sw).abs() > math.pi / 2
-    return x, y, heading, speed, violation
+    return x, y, heading, speed, violation, bank
 
 
 def advance_swarm(
