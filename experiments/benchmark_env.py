@@ -1,10 +1,14 @@
-"""Env-steps/s of the batched TorchRL env (eager and compiled step) and the Gymnasium env.
+"""Env-steps/s of the batched TorchRL env (eager and compiled step), beside the bare
+physics kernel it wraps, the Gymnasium faces (single and vector) and roll dynamics.
 
     .venv/bin/python experiments/benchmark_env.py [--quick]
 
 Constant action, ``env.step`` loop, no resets (the time limit is lifted); each row is the
-best of 5 timing windows. Writes the table to ``experiments/results/benchmark_env.md``;
-``--quick`` times briefly and only prints.
+best of 5 timing windows. The bare kernel is ``rlctl.envs.formation.advance`` called on
+the env's own state (physics, end tests and the relative geometry; no observation
+transform, reward, action scaling or TorchRL step bookkeeping): the bound the env's
+fixed per-step cost is measured against. Writes the table to
+``experiments/results/benchmark_env.md``; ``--quick`` times briefly and only prints.
 """
 
 from __future__ import annotations
@@ -23,11 +27,12 @@ import numpy as np
 import torch
 
 from rlctl.envs.build import make_env
+from rlctl.envs.formation import advance
 from rlctl.envs.gym_env import ENV_ID, load_scenario
 from rlctl.schema.env import EnvSpec
 
 RESULTS = Path(__file__).resolve().parent / "results" / "benchmark_env.md"
-SIZES = (1, 1024, 8192)
+SIZES = (1, 1024, 8192, 65536)
 ACTION = (0.0, 0.0)  # fly the swarm's heading at mid-range speed
 
 
@@ -46,11 +51,20 @@ def timed(step, seconds: float, repeats: int = 5) -> tuple[int, float]:
     return min(windows, key=lambda w: w[1] / w[0])
 
 
-def bench_torchrl(n: int, compile: bool, seconds: float) -> tuple[int, float, float]:
+def _env(n: int, compile: bool, roll_rate: float | None = None):
+    scenario = dataclasses.replace(load_scenario("train"), max_steps=None)
+    if roll_rate is not None:  # spawns inside what roll dynamics accept (docs/methods.md)
+        scenario.rel_heading = [-80.0, 80.0]
+    spec = EnvSpec(compile=compile, max_steps=10**9, roll_rate=roll_rate)
+    return make_env(spec, scenario, num_envs=n)
+
+
+def bench_torchrl(
+    n: int, compile: bool, seconds: float, roll_rate: float | None = None
+) -> tuple[int, float, float]:
     """(steps, elapsed, warm-up s) for ``n`` batched envs."""
     torch._dynamo.reset()  # compile for this N alone, as a run with one env size does
-    scenario = dataclasses.replace(load_scenario("train"), max_steps=None)
-    env = make_env(EnvSpec(compile=compile, max_steps=10**9), scenario, num_envs=n)
+    env = _env(n, compile, roll_rate)
     action = torch.tensor(ACTION).expand(n, 2).clone()
     state = {"td": env.reset()}
 
@@ -63,6 +77,42 @@ def bench_torchrl(n: int, compile: bool, seconds: float) -> tuple[int, float, fl
         step()
     warmup = time.perf_counter() - start
     return (*timed(step, seconds), warmup)
+
+
+def bench_kernel(n: int, compile: bool, seconds: float) -> tuple[int, float, float]:
+    """(steps, elapsed, warm-up s) of the bare physics step on ``n`` drones."""
+    torch._dynamo.reset()
+    base = _env(n, False).base_env
+    base.reset()
+    kernel = torch.compile(advance) if compile else advance
+    ends = base.ends()
+    lo, hi = base.action_spec.space.low, base.action_spec.space.high
+    action = (lo + hi) / 2  # the physical command the scaled ACTION (0, 0) maps to
+    plan = base._plan
+    state = {"s": base._state}
+
+    def step():
+        state["s"], _ = kernel(state["s"], plan.seg_end, plan.seg_rate, action, base.limits, ends)
+
+    start = time.perf_counter()
+    for _ in range(3):
+        step()
+    warmup = time.perf_counter() - start
+    return (*timed(step, seconds), warmup)
+
+
+def bench_vector(n: int, seconds: float) -> tuple[int, float]:
+    """(steps, elapsed) of ``gymnasium.make_vec`` with ``n`` envs, numpy in and out; its
+    finished envs reset in the step (the torchrl rows never reset)."""
+    env = gymnasium.make_vec(ENV_ID, num_envs=n)
+    env.reset(seed=0)
+    action = np.tile(np.array(ACTION, dtype=np.float32), (n, 1))
+
+    def step():
+        env.step(action)
+
+    step()
+    return timed(step, seconds)
 
 
 def bench_gym(seconds: float) -> tuple[int, float]:
@@ -88,14 +138,23 @@ def main() -> None:
 
     rows, warmups = [], []
     for compile in (False, True):
+        name = "compiled" if compile else "eager"
         for n in SIZES:
             steps, elapsed, warmup = bench_torchrl(n, compile, seconds)
-            mode = "torchrl, compiled step" if compile else "torchrl, eager"
-            rows.append((n, mode, n * steps / elapsed, 1e3 * elapsed / steps))
+            rows.append((n, f"torchrl, {name} step", n * steps / elapsed, 1e3 * elapsed / steps))
             if compile:
                 warmups.append(f"N={n}: {warmup:.1f} s")
+            steps, elapsed, _ = bench_kernel(n, compile, seconds)
+            rows.append((n, f"bare kernel, {name}", n * steps / elapsed, 1e3 * elapsed / steps))
+    for n in SIZES[1:]:
+        steps, elapsed = bench_vector(n, seconds)
+        rows.append((n, "gymnasium.make_vec", n * steps / elapsed, 1e3 * elapsed / steps))
     steps, elapsed = bench_gym(seconds)
     rows.append((1, "gymnasium (gymnasium.make)", steps / elapsed, 1e3 * elapsed / steps))
+    steps, elapsed, _ = bench_torchrl(8192, False, seconds, roll_rate=60.0)
+    rows.append(
+        (8192, "torchrl, eager, roll_rate=60", 8192 * steps / elapsed, 1e3 * elapsed / steps)
+    )
 
     command = shlex.join([os.path.relpath(sys.executable), *sys.argv])
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
@@ -104,7 +163,8 @@ def main() -> None:
         "|---:|:---|---:|---:|",
         *(f"| {n} | {mode} | {rate:,.0f} | {ms:.2f} |" for n, mode, rate, ms in rows),
         "",
-        f"torch.compile warm-up (first 3 steps, includes compilation): {'; '.join(warmups)}.",
+        "torch.compile warm-up (first 3 steps: compilation, or inductor's on-disk cache when "
+        f"warm): {'; '.join(warmups)}.",
         "",
         f"Hardware: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
         f"torch {torch.__version__}, {torch.get_num_threads()} torch threads, "

@@ -59,6 +59,7 @@ physics = st.fixed_dictionaries(
         "a_lat_max": st.floats(30.0, 60.0),
         "dt": st.floats(0.5, 10.0),
         "substeps_above_edge": st.integers(0, 2),
+        "action_delay": st.sampled_from([0, 0, 1, 3]),
     }
 )
 policies = st.one_of(
@@ -108,7 +109,9 @@ def test_any_policy_with_safeguards_joins_without_violation(
 ):
     """Physics at the validator's edges: ``at_edge`` puts every swarm turn at the tightest
     radius it accepts, the sub-steps are 0-2 above their least; dt 0.5-10 s, a_max 1-20;
-    with roll dynamics, the roll rate 0-100 % above its least at a cone margin of 10-30 deg."""
+    with roll dynamics, the roll rate 0-100 % above its least at a cone margin of 10-30 deg;
+    an actuation delay of 0-3 control steps (then compliance only: with k dt = 29 s and
+    a_max = 1 the shipped policy's safeguards left train episodes 2-4 km short)."""
     vs = phys["swarm_speed"]
     env_spec = EnvSpec(
         swarm_speed=vs,
@@ -131,9 +134,13 @@ def test_any_policy_with_safeguards_joins_without_violation(
     edge = turn_following_edge(sc, env_spec, CFG.control)
     env_spec.substeps = edge.substeps + phys["substeps_above_edge"]
     env_spec.a_max = phys["a_max"]
+    env_spec.action_delay = phys["action_delay"]
     control = CFG.control
     if roll is not None:
         env_spec, sc, control = _with_roll(env_spec, sc, control, roll)
+    if env_spec.action_delay:  # the held spawn heading is a command: inside the cone
+        widest = 90.0 - control.cone_margin
+        sc.rel_heading = [max(sc.rel_heading[0], -widest), min(sc.rel_heading[1], widest)]
     validate_env(env_spec)
     validate_scenario("scenario", sc, env_spec, control)
     env = make_env(env_spec, sc, num_envs=32, seed=seed)
@@ -145,6 +152,7 @@ def test_any_policy_with_safeguards_joins_without_violation(
         inner = TensorDictModule(Constant(policy), in_keys=["speed"], out_keys=["action"])
         guarded = with_safeguards(inner, lim, control, CFG.safeguards)
     batch = run_episodes(env, guarded, zigzag_threshold=5.0)
-    assert batch.metrics["success"].all(), (scenario, policy, batch.metrics["final_distance"])
     assert (batch.metrics["direction_violations"] == 0).all()
-    assert not math.isnan(batch.metrics["approach_speed"].sum().item())
+    if env_spec.action_delay == 0:  # a delay keeps compliance, not the joins (found: k dt = 29 s)
+        assert batch.metrics["success"].all(), (scenario, policy, batch.metrics["final_distance"])
+        assert not math.isnan(batch.metrics["approach_speed"].sum().item())

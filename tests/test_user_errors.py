@@ -31,6 +31,15 @@ CASES = [
     (["eval", "env.warp=1"], "Key 'warp' not in 'EnvSpec'"),
     (["eval", "env.dt=fast"], "could not be converted to Float"),
     (["eval", "env.roll_rate=0"], "env.roll_rate=0.0 is invalid: allowed > 0 deg/s, or null"),
+    (["eval", "env.action_delay=-1"], "env.action_delay=-1 is invalid: allowed >= 0 control"),
+    (
+        ["eval", "env.action_delay=2", "scenarios=[turning]"],
+        "scenario.turning.rel_heading=[-90.0, 90.0] is invalid: allowed within +-80 deg",
+    ),
+    (
+        ["eval", "env.action_delay=1", "supervisor.trust_map=x.pt", "scenarios=[catch_up]"],
+        "env.action_delay=1 is invalid: allowed 0 with supervisor.trust_map",
+    ),
     (
         ["eval", "env.roll_rate=60", "scenarios=[turning]"],
         "env.roll_rate=60.0 is invalid: allowed >= 1053.6 deg/s: on scenario.turning's",

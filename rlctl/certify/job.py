@@ -54,6 +54,12 @@ def load_subject(path: Path):
         train_cfg.env.roll_rate,
         "null: the reachability proofs fly the point model, not roll dynamics",
     )
+    require(
+        train_cfg.env.action_delay == 0,
+        "env.action_delay (the policy's training physics)",
+        train_cfg.env.action_delay,
+        "0: the reachability proofs fly each command in the step it is given",
+    )
     act_dim = action_size(train_cfg)
     net = mean_network(actor, act_dim)
     error, action_error = check_against_actor(net, actor, act_dim)

@@ -49,6 +49,7 @@ def make_env(
         device=device,
         compile_step=env.compile,
         first_episode=first_episode,
+        action_delay=env.action_delay,
     )
     transforms = []
     if safeguards is not None:

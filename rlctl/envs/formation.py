@@ -60,11 +60,15 @@ class DroneFormationEnv(EnvBase):
         device: str = "cpu",
         compile_step: bool = False,
         first_episode: int = 0,
+        action_delay: int = 0,
     ):
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         self.limits = limits
         self.scenario = scenario
         self.max_steps = scenario.max_steps or max_steps
+        if action_delay < 0:
+            raise ValueError(f"action_delay={action_delay} is invalid: allowed >= 0 control steps")
+        self.action_delay = action_delay
         self.rng = EpisodeStream(num_envs, first_episode, self.device)
         self._make_specs()
         self._state: dict[str, torch.Tensor] = {}
@@ -131,6 +135,11 @@ class DroneFormationEnv(EnvBase):
         }
         if self.limits.roll_rate is not None:
             fresh["bank"] = zeros  # wings level at the spawn
+        if self.action_delay:  # until the first command lands: hold the spawn's flight
+            held = (self.action_delay, n)
+            spawn = wrap_angle(init.drone_heading - init.swarm_heading)
+            fresh["queued_heading"] = spawn.expand(held).contiguous()
+            fresh["queued_speed"] = init.drone_speed.expand(held).contiguous()
         if mask is None or not self._state:
             self._state, self._plan = fresh, plan
         else:
@@ -141,16 +150,21 @@ class DroneFormationEnv(EnvBase):
             out[key] = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         return out
 
-    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+    def ends(self) -> tuple:
+        """``advance``'s end tests: (end_distance, speed_tolerance or inf, max_distance,
+        max_steps)."""
         sc = self.scenario
         tolerance = math.inf if sc.speed_tolerance is None else sc.speed_tolerance
+        return sc.end_distance, tolerance, sc.max_distance, self.max_steps
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         self._state, out = self._advance(
             self._state,
             self._plan.seg_end,
             self._plan.seg_rate,
             tensordict.get("action"),
             self.limits,
-            (sc.end_distance, tolerance, sc.max_distance, self.max_steps),
+            self.ends(),
         )
         # fresh kernel outputs of the right shapes: skip the per-entry validation
         return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
@@ -168,8 +182,12 @@ class DroneFormationEnv(EnvBase):
     def load_runtime_state(self, saved: dict) -> None:
         """Put back what ``runtime_state`` returned (same batch size and scenario)."""
         n = self.batch_size[0]
-        if set(saved["state"]) != set(self._state) or saved["seg_end"].shape[-1] != n:
-            raise ValueError("runtime state of another env batch")
+        shapes = {k: v.shape for k, v in saved["state"].items()}
+        if (
+            shapes != {k: v.shape for k, v in self._state.items()}
+            or saved["seg_end"].shape[-1] != n
+        ):
+            raise ValueError("runtime state of another env batch (or another action_delay)")
         dev = self.device
         self._state = {k: v.to(dev).clone() for k, v in saved["state"].items()}
         self._plan = SwarmPlan(saved["seg_end"].to(dev).clone(), saved["seg_rate"].to(dev).clone())
@@ -192,7 +210,7 @@ class DroneFormationEnv(EnvBase):
         episodes just reset (s; ``rlctl.sim.bounds``): no compliant controller joins sooner."""
         plan = self._plan
         return join_time_lower_bound(
-            {k: v[envs] for k, v in self._state.items()},
+            {k: v[..., envs] for k, v in self._state.items()},  # queues are [k, N]
             plan.seg_end[:, envs],
             plan.seg_rate[:, envs],
             self.limits,
@@ -256,6 +274,13 @@ def advance(s: dict, seg_end, seg_rate, action, lim: FlightLimits, ends: tuple):
     # Copy the command into contiguous rows first: a strided read of the [N, 2] action
     # would keep inductor from vectorizing the sub-step loop over the drones.
     command = torch.stack((action[:, 0], action[:, 1]))
+    queue = {}
+    if "queued_heading" in s:  # an actuation delay: fly the oldest command, queue this one
+        queue = {
+            "queued_heading": torch.cat((s["queued_heading"][1:], command[:1])),
+            "queued_speed": torch.cat((s["queued_speed"][1:], command[1:])),
+        }
+        command = torch.stack((s["queued_heading"][0], s["queued_speed"][0]))
     rate = turn_rate(seg_end, seg_rate, s["time"])
     x, y, heading, speed, violation, bank = integrate(
         s["x"],
@@ -288,6 +313,7 @@ def advance(s: dict, seg_end, seg_rate, action, lim: FlightLimits, ends: tuple):
     }
     if bank is not None:
         new["bank"] = bank
+    new.update(queue)
     out = observe(new, turn_rate(seg_end, seg_rate, new["time"]), lim)
     out["accel"] = (speed - s["speed"]) / lim.dt
     out["turn_rate"] = (heading - s["heading"]) / lim.dt

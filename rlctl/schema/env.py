@@ -23,6 +23,11 @@ class EnvSpec(FlightLimits):
     """Time limit in control steps of a scenario that sets none."""
     distance_scale: float = 5000.0
     """Scale of the distance squashing d / (d + scale) in the observation (m)."""
+    action_delay: int = 0
+    """Control steps between a command and the step it is flown in (actuation and datalink
+    delay). Until the first command lands the drone holds its spawn heading relative to the
+    swarm and its spawn speed. Commands are relative to the swarm, so a delayed command
+    inside the cone is still inside it when flown (``docs/methods.md``)."""
 
     def limits(self) -> FlightLimits:
         """The physics alone, as the simulator and the controllers take it."""
@@ -58,6 +63,7 @@ def validate_env(env: EnvSpec) -> None:
         require(getattr(env, key) >= 1, f"env.{key}", getattr(env, key), ">= 1")
     if env.roll_rate is not None:
         require(env.roll_rate > 0, "env.roll_rate", env.roll_rate, "> 0 deg/s, or null")
+    require(env.action_delay >= 0, "env.action_delay", env.action_delay, ">= 0 control steps")
 
 
 def validate_scenario(
@@ -119,6 +125,15 @@ def validate_scenario(
     _check_turn_following(key, sc, env, control or ControlSpec())
     if env.roll_rate is not None:
         _check_roll(key, sc, env, control or ControlSpec())
+    if env.action_delay:  # the held spawn heading is a command: inside the cone, as all are
+        widest = 90.0 - (control or ControlSpec()).cone_margin
+        require(
+            max(abs(a) for a in sc.rel_heading) <= widest,
+            f"{key}.rel_heading",
+            list(sc.rel_heading),
+            f"within +-{widest:g} deg (90 - control.cone_margin): with env.action_delay="
+            f"{env.action_delay} the drone flies its spawn heading until the first command",
+        )
 
 
 def _check_turn_following(key: str, sc: ScenarioSpec, env: EnvSpec, control: ControlSpec) -> None:
@@ -132,6 +147,8 @@ def _check_turn_following(key: str, sc: ScenarioSpec, env: EnvSpec, control: Con
     way and breaks the constraint (seen with dt=10, substeps=1 on ``turning``). So that
     rotation must stay under it. (a_max is not a term: the constraint and the safeguards'
     progress hold at any a_max; only the time to join grows as it shrinks, see the docs.)
+    With ``env.action_delay`` the command flown is older than the heading it meets, but the
+    heading then never leaves the cone (spawns inside it, every command inside it).
     """
     edge = turn_following_edge(sc, env, control)
     require(

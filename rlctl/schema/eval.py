@@ -103,6 +103,13 @@ def validate_eval(cfg: EvalConfig) -> None:
     validate_safeguards(cfg.safeguards)
     validate_scenarios(cfg.scenario, cfg.scenarios, cfg.env, cfg.control)
     validate_zone_map(cfg.supervisor)
+    if cfg.supervisor.trust_map is not None:  # roll dynamics: the map's own physics check
+        require(
+            cfg.env.action_delay == 0,
+            "env.action_delay",
+            cfg.env.action_delay,
+            "0 with supervisor.trust_map: its reachability flies each command in its own step",
+        )
     validate_optimal(cfg.optimal)
     validate_device(cfg.device)
     require(cfg.episodes >= 1, "episodes", cfg.episodes, ">= 1")
