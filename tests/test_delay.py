@@ -57,14 +57,15 @@ def test_the_queue_refills_on_a_partial_reset_and_resumes_bit_for_bit():
     env.reset()
     for command in _commands(n, 3):
         _step(env, command)
-    before = env.runtime_state()["state"]["queued_heading"]
+    before = env.runtime_state()["state"]
     mask = torch.zeros(n, 1, dtype=torch.bool)
     mask[5] = True
     fresh = env.reset(TensorDict({"_reset": mask}, batch_size=[n]))
-    queued = env.runtime_state()["state"]["queued_heading"]
-    assert torch.equal(queued[:, 5], fresh["rel_heading"][5].expand(2))  # the new spawn's
-    others = torch.arange(n) != 5
-    assert torch.equal(queued[:, others], before[:, others])  # the others' commands stay
+    queued = env.runtime_state()["state"]
+    for key, spawn in (("queued_heading", "rel_heading"), ("queued_speed", "speed")):
+        assert torch.equal(queued[key][:, 5], fresh[spawn][5].expand(2))  # the new spawn's
+        others = torch.arange(n) != 5
+        assert torch.equal(queued[key][:, others], before[key][:, others])  # the others stay
     saved, later = env.runtime_state(), _commands(n, 4)
     first = [_step(env, c)["drone_pos"] for c in later]
     other = _base(2)

@@ -109,9 +109,10 @@ def test_any_policy_with_safeguards_joins_without_violation(
 ):
     """Physics at the validator's edges: ``at_edge`` puts every swarm turn at the tightest
     radius it accepts, the sub-steps are 0-2 above their least; dt 0.5-10 s, a_max 1-20;
-    with roll dynamics, the roll rate 0-100 % above its least at a cone margin of 10-30 deg;
-    an actuation delay of 0-3 control steps (then compliance only: with k dt = 29 s and
-    a_max = 1 the shipped policy's safeguards left train episodes 2-4 km short)."""
+    with roll dynamics, the roll rate 0-100 % above its least (and >= ROLL_FLOOR) at a cone
+    margin of 10-30 deg; an actuation delay of 0, 1 or 3 control steps (then compliance only:
+    with k dt = 29 s and a_max = 1 the shipped policy's safeguards left train episodes 2-4 km
+    short)."""
     vs = phys["swarm_speed"]
     env_spec = EnvSpec(
         swarm_speed=vs,

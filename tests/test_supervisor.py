@@ -143,8 +143,9 @@ def test_grid_is_needed_for_supervised():
 
 @pytest.mark.parametrize("variant", ["sac_heading_safeguards", "sac_full_action"])
 def test_a_shipped_trust_map_loads_with_physics_keys_added_since(variant):
-    """The maps were written before ``env.roll_rate`` existed: a key they lack holds its
-    default (the point model), so they still certify the defaults, and nothing else."""
+    """The maps were written before ``env.roll_rate`` and ``safeguards.handoff_gain``
+    existed: a key they lack holds the value they were certified on (``LEGACY_KEYS``), so
+    they still certify the defaults, and not roll dynamics."""
     path = ROOT / "experiments" / "results" / f"certify_{variant}" / "trust_map.pt"
     payload = read_payload(path, TRUST_MAP_FORMAT)
     assert "roll_rate" not in payload["limits"]

@@ -339,16 +339,26 @@ def test_an_optional_group_takes_every_existing_option_and_glob_sweeps():
         check_optional_groups("train", ["experiment=nope"])
 
 
-def test_certify_refuses_a_policy_trained_with_roll_dynamics(tmp_path, capsys):
-    """Its reachability flies the point model, so its proofs would not be about that drone."""
+@pytest.mark.parametrize(
+    ("line", "message"),
+    [
+        ("  roll_rate: 60.0\n", "the policy's env.roll_rate=60.0 is invalid: allowed null"),
+        ("  action_delay: 2\n", "the policy's env.action_delay=2 is invalid: allowed 0"),
+    ],
+)
+def test_certify_refuses_a_policy_trained_with_roll_dynamics_or_a_delay(
+    tmp_path, capsys, line, message
+):
+    """Its reachability flies the point model, each command in its own step, so its
+    proofs would not be about that drone."""
     payload = read_policy(POLICY)
-    payload["config"] = payload["config"].replace(
-        "  substeps: 5\n", "  substeps: 5\n  roll_rate: 60.0\n"
-    )
-    write_payload(tmp_path / "rolled.pt", payload)
+    config = payload["config"].replace("  substeps: 5\n", "  substeps: 5\n" + line)
+    assert config != payload["config"]
+    payload["config"] = config
+    write_payload(tmp_path / "trained.pt", payload)
     run_dir = tmp_path / "run"
     with pytest.raises(SystemExit) as exit_:
-        main(["certify", f"policy={tmp_path / 'rolled.pt'}", f"hydra.run.dir={run_dir}"])
+        main(["certify", f"policy={tmp_path / 'trained.pt'}", f"hydra.run.dir={run_dir}"])
     err = capsys.readouterr().err.strip()
-    assert exit_.value.code == 2 and "env.roll_rate (the policy's training physics)=60.0" in err
+    assert exit_.value.code == 2 and message in err, err
     assert "\n" not in err and not run_dir.exists()

@@ -50,15 +50,15 @@ def load_subject(path: Path):
     actor, train_cfg = load_actor(path)
     require(
         train_cfg.env.roll_rate is None,
-        "env.roll_rate (the policy's training physics)",
+        "the policy's env.roll_rate",
         train_cfg.env.roll_rate,
-        "null: the reachability proofs fly the point model, not roll dynamics",
+        "null (the reachability proofs fly the point model, not roll dynamics)",
     )
     require(
         train_cfg.env.action_delay == 0,
-        "env.action_delay (the policy's training physics)",
+        "the policy's env.action_delay",
         train_cfg.env.action_delay,
-        "0: the reachability proofs fly each command in the step it is given",
+        "0 (the reachability proofs fly each command in the step it is given)",
     )
     act_dim = action_size(train_cfg)
     net = mean_network(actor, act_dim)

@@ -187,7 +187,7 @@ class DroneFormationEnv(EnvBase):
             shapes != {k: v.shape for k, v in self._state.items()}
             or saved["seg_end"].shape[-1] != n
         ):
-            raise ValueError("runtime state of another env batch (or another action_delay)")
+            raise ValueError("runtime state of another env batch (or action_delay, roll_rate)")
         dev = self.device
         self._state = {k: v.to(dev).clone() for k, v in saved["state"].items()}
         self._plan = SwarmPlan(saved["seg_end"].to(dev).clone(), saved["seg_rate"].to(dev).clone())

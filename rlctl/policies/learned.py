@@ -186,6 +186,10 @@ def load_grid(path: Path, expect_variant: str | None = None) -> DiscretePolicy:
     return grid
 
 
+LEGACY_KEYS = {"env": {"roll_rate": None}, "safeguards": {"handoff_gain": None}}
+"""Keys a trust map written before them lacks, with the physics it was certified on."""
+
+
 def load_trust_map(path: Path, grid: DiscretePolicy, limits, control, safeguards) -> TrustMap:
     """A ``rlctl certify`` trust map, checked against the grid the supervisor flies.
 
@@ -208,8 +212,8 @@ def load_trust_map(path: Path, grid: DiscretePolicy, limits, control, safeguards
             "a trust map certified on the grid's own cells (rlctl certify grid.*=...)"
         )
     for key, flown in (("env", limits), ("control", control), ("safeguards", safeguards)):
-        # A key added since the map was written holds its default there (roll_rate: none).
-        certified = {**asdict(type(flown)()), **payload["limits" if key == "env" else key]}
+        # A key added since the map was written: the value every map before it certified.
+        certified = {**LEGACY_KEYS.get(key, {}), **payload["limits" if key == "env" else key]}
         if certified != asdict(flown):
             raise ArtifactError(
                 f"supervisor.trust_map={path} was certified with {key} {certified}, this run "

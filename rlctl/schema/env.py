@@ -196,7 +196,11 @@ def _check_roll(key: str, sc: ScenarioSpec, env: EnvSpec, control: ControlSpec) 
     beyond_edge, drift = roll_lag(limits, rate)
     if beyond_edge >= room:
         least = least_roll_rate(limits, rate, room)
-        allowed = f">= {least:.1f} deg/s" if least is not None else "none at these env.substeps"
+        allowed = (
+            f">= {least:.1f} deg/s"
+            if least is not None
+            else f"no roll rate at env.substeps={env.substeps}"
+        )
         require(
             False,
             "env.roll_rate",

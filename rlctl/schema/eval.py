@@ -103,7 +103,7 @@ def validate_eval(cfg: EvalConfig) -> None:
     validate_safeguards(cfg.safeguards)
     validate_scenarios(cfg.scenario, cfg.scenarios, cfg.env, cfg.control)
     validate_zone_map(cfg.supervisor)
-    if cfg.supervisor.trust_map is not None:  # roll dynamics: the map's own physics check
+    if cfg.supervisor.trust_map is not None:  # roll_rate is in FlightLimits: the map checks it
         require(
             cfg.env.action_delay == 0,
             "env.action_delay",
