@@ -20,7 +20,7 @@ def _curve(run: Run) -> dict[int, float]:
 def _learning_curves(ax, groups: dict[str, list[Run]]) -> None:
     """Periodic eval approach speed over frames: IQM and 95 % interval across runs."""
     for label, runs in groups.items():
-        curves = [_curve(r) for r in runs if _curve(r)]
+        curves = [c for c in map(_curve, runs) if c]
         if not curves:
             continue
         frames = sorted(set.intersection(*(set(c) for c in curves)))

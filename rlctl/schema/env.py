@@ -122,18 +122,25 @@ def validate_scenario(
             f"radii < swarm.curve_radius_min = {sw.curve_radius_min:.0f} m (a turn is "
             "tighter than the straights' slight curve)",
         )
-    _check_turn_following(key, sc, env, control or ControlSpec())
+    control = control or ControlSpec()
+    _check_turn_following(key, sc, env, control)
     if env.roll_rate is not None:
-        _check_roll(key, sc, env, control or ControlSpec())
+        _check_roll(key, sc, env, control)
     if env.action_delay:  # the held spawn heading is a command: inside the cone, as all are
-        widest = 90.0 - (control or ControlSpec()).cone_margin
-        require(
-            max(abs(a) for a in sc.rel_heading) <= widest,
-            f"{key}.rel_heading",
-            list(sc.rel_heading),
+        widest = 90.0 - control.cone_margin
+        _require_spawn_within(
+            key,
+            sc,
+            widest,
             f"within +-{widest:g} deg (90 - control.cone_margin): with env.action_delay="
             f"{env.action_delay} the drone flies its spawn heading until the first command",
         )
+
+
+def _require_spawn_within(key: str, sc: ScenarioSpec, widest: float, allowed: str) -> None:
+    """Every spawn heading of ``sc`` within +-``widest`` deg of the swarm's."""
+    ok = max(abs(a) for a in sc.rel_heading) <= widest
+    require(ok, f"{key}.rel_heading", list(sc.rel_heading), allowed)
 
 
 def _check_turn_following(key: str, sc: ScenarioSpec, env: EnvSpec, control: ControlSpec) -> None:
@@ -211,10 +218,10 @@ def _check_roll(key: str, sc: ScenarioSpec, env: EnvSpec, control: ControlSpec) 
             "env.substeps)",
         )
     widest = 90.0 - math.degrees(drift)
-    require(
-        max(abs(a) for a in sc.rel_heading) <= widest,
-        f"{key}.rel_heading",
-        list(sc.rel_heading),
+    _require_spawn_within(
+        key,
+        sc,
+        widest,
         f"within +-{widest:.2f} deg: with env.roll_rate={env.roll_rate:g} a drone spawned wings "
         f"level may drift {math.degrees(drift):.2f} deg before it out-turns the swarm",
     )
