@@ -1,5 +1,8 @@
 """One table of a stress sweep: every scenario x controller, one column per run (level).
 
+``rlctl stress`` does the sweep and its tables in one command; this script tabulates
+``rlctl eval`` run directories made by hand (the tables of experiments/results/realism/).
+
     python experiments/stress_table.py RUN_DIR [RUN_DIR ...] --label KEY [--label KEY ...]
 
 Each RUN_DIR is an ``rlctl eval`` run directory (a sweep's job directories, in order).

@@ -186,6 +186,7 @@ COMMANDS = {
     "export-c": _typed_app("export-c", "rlctl.analysis.job:run_export_c"),
     "reproduce": _typed_app("reproduce", "rlctl.apps.reproduce:run_reproduce"),
     "certify": _typed_app("certify", "rlctl.certify.job:run_certify"),
+    "stress": _typed_app("stress", "rlctl.apps.stress:run_stress"),
 }
 PLAIN_COMMANDS = {
     "compare": _plain("rlctl.compare.job:main"),
@@ -198,6 +199,7 @@ SUMMARIES = {
     "certify": "prove properties of the policy network on every grid cell (CROWN bounds)",
     "discretize": "the grid policy (DISCRETE RL) of a trained network, verified",
     "export-c": "a grid policy as a C header",
+    "stress": "every controller at each level of each disturbance: stress.md/.csv/.png",
     "reproduce": "every table of the paper into experiments/results/paper.md",
     "compare": "compare run or sweep directories: compare.md/.csv/.png/.rrd",
     "view": "open the .rrd recordings of a run directory in the rerun viewer",

@@ -182,6 +182,13 @@ def _check_certify(cfg, run_dir) -> None:
     load_subject(policy_path(Path(cfg.policy)))  # the network must be one we can bound
 
 
+def _check_stress(cfg, run_dir) -> None:
+    # this command's checks, imported when it runs (its job needs them next)
+    from rlctl.apps.stress import check_stress
+
+    check_stress(cfg)  # opens the files it names, at every level
+
+
 CHECKS = {
     "eval": _check_eval,
     "train": _check_train,
@@ -190,6 +197,7 @@ CHECKS = {
     "export-c": _check_export_c,
     "reproduce": _check_reproduce,
     "certify": _check_certify,
+    "stress": _check_stress,
 }
 
 

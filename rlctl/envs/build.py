@@ -53,6 +53,7 @@ def make_env(
         action_delay=env.action_delay,
         sensing=env.sensing(),
         airframe=None if env.airframe == "point" else JSBSimAirframe(env.airframe),
+        randomize=tuple(env.randomize),
     )
     transforms = []
     if safeguards is not None:

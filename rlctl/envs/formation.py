@@ -24,8 +24,9 @@ from rlctl.sim.physics import (
     wrap_angle,
 )
 from rlctl.sim.random import EpisodeStream
+from rlctl.sim.randomize import LEVEL_KEYS, RANDOMIZABLE, delayed_command, episode_levels
 from rlctl.sim.scenario import ScenarioSpec, sample_initial_state
-from rlctl.sim.sensing import Sensing, next_fix, take_fix
+from rlctl.sim.sensing import Sensing, next_fix, show_fix, take_fix
 from rlctl.sim.swarm import SwarmPlan, concat_plans, sample_plan, turn_rate
 from rlctl.sim.wind import ground_speed_error, has_wind, initial_wind, step_wind, wind_now
 
@@ -67,6 +68,7 @@ class DroneFormationEnv(EnvBase):
         action_delay: int = 0,
         sensing: Sensing | None = None,
         airframe=None,
+        randomize: tuple[str, ...] = (),
     ):
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         self.limits = limits
@@ -77,6 +79,9 @@ class DroneFormationEnv(EnvBase):
         self.action_delay = action_delay
         self.sensing = None if sensing is None or sensing.perfect else sensing
         self.airframe = airframe  # None: the point model; or what flies it (rlctl.sim.airframe)
+        if not set(randomize) <= set(RANDOMIZABLE):
+            raise ValueError(f"randomize={randomize} is invalid: allowed names in {RANDOMIZABLE}")
+        self.randomize = tuple(randomize)  # disturbances drawn per episode (rlctl.sim.randomize)
         self.rng = EpisodeStream(num_envs, first_episode, self.device)
         self._make_specs()
         self._state: dict[str, torch.Tensor] = {}
@@ -148,13 +153,20 @@ class DroneFormationEnv(EnvBase):
         }
         if self.limits.roll_rate is not None:
             fresh["bank"] = zeros  # wings level at the spawn
+        fresh.update(episode_levels(keys, self.randomize, self.action_delay))
         if has_wind(self.limits):
-            fresh.update(initial_wind(keys, self.limits))
+            fresh.update(initial_wind(keys, self.limits, fresh))
         if self.sensing is not None:  # the first fix, at the spawn
             truth = observe(fresh, zeros, self.limits)
             rel = truth["rel_pos"]
             fix = take_fix(
-                keys, fresh["step_count"], rel[:, 0], rel[:, 1], truth["rel_heading"], self.sensing
+                keys,
+                fresh["step_count"],
+                rel[:, 0],
+                rel[:, 1],
+                truth["rel_heading"],
+                self.sensing,
+                fresh,
             )
             fresh.update(sense_key=keys, **fix)
         if self.action_delay:  # until the first command lands: hold the spawn's flight
@@ -212,7 +224,8 @@ class DroneFormationEnv(EnvBase):
             or saved["seg_end"].shape[-1] != n
         ):
             raise ValueError(
-                "runtime state of another env batch (or action_delay, roll_rate, wind, sensing)"
+                "runtime state of another env batch (or action_delay, roll_rate, wind, sensing, "
+                "randomize)"
             )
         dev = self.device
         self._state = {k: v.to(dev).clone() for k, v in saved["state"].items()}
@@ -308,11 +321,7 @@ def advance(s, seg_end, seg_rate, action, lim: FlightLimits, ends, sensing=None,
     command = torch.stack((action[:, 0], action[:, 1]))
     queue = {}
     if "queued_heading" in s:  # an actuation delay: fly the oldest command, queue this one
-        queue = {
-            "queued_heading": torch.cat((s["queued_heading"][1:], command[:1])),
-            "queued_speed": torch.cat((s["queued_speed"][1:], command[1:])),
-        }
-        command = torch.stack((s["queued_heading"][0], s["queued_speed"][0]))
+        command, queue = delayed_command(s, command)
     rate = turn_rate(seg_end, seg_rate, s["time"])
     wind = wind_now(s)
     x, y, heading, speed, violation, bank = fly(
@@ -350,6 +359,7 @@ def advance(s, seg_end, seg_rate, action, lim: FlightLimits, ends, sensing=None,
     if "wind_x" in s:
         new.update(step_wind(s, lim))
     new.update(queue)
+    new.update({k: s[k] for k in LEVEL_KEYS if k in s})  # the episode's randomized levels
     out = observe(new, turn_rate(seg_end, seg_rate, new["time"]), lim)
     out["accel"] = (speed - s["speed"]) / lim.dt
     out["turn_rate"] = (heading - s["heading"]) / lim.dt
@@ -382,10 +392,3 @@ def flown_rel_heading(td) -> torch.Tensor:
 def true_rel_pos(td) -> torch.Tensor:
     """The true ``rel_pos`` in an env output, as ``flown_rel_heading`` (for renders)."""
     return td["true_rel_pos"] if "true_rel_pos" in td else td["rel_pos"]
-
-
-def show_fix(s: dict, out: dict) -> None:
-    """Show controllers the fix of state ``s``, the truth kept as ``true_rel_*``."""
-    out["true_rel_pos"], out["true_rel_heading"] = out["rel_pos"], out["rel_heading"]
-    out["rel_pos"] = _pair(s["fix_x"], s["fix_y"])
-    out["rel_heading"] = s["fix_heading"]

@@ -18,12 +18,18 @@ CSV_COLUMNS = ["scenario", "controller", "flown_by", "episode", "seed", *METRIC_
 
 
 def write_metrics_csv(path: Path, rows: list[dict]) -> None:
-    """``metrics.csv``, ``CSV_COLUMNS`` only: NaN as empty, bools as 0/1, floats to 6 digits."""
+    """``metrics.csv``, ``CSV_COLUMNS`` only."""
+    write_rows_csv(path, CSV_COLUMNS, rows)
+
+
+def write_rows_csv(path: Path, columns: list[str], rows: list[dict]) -> None:
+    """A CSV of ``columns`` of ``rows``, atomically: NaN as empty, bools as 0/1, floats to
+    6 significant digits."""
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: _fmt(row[k]) for k in CSV_COLUMNS})
+        writer.writerow({k: _fmt(row[k]) for k in columns})
     atomic_write_text(path, buf.getvalue())
 
 

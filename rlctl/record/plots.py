@@ -142,3 +142,42 @@ def allocation_map(path: Path, zones: list[tuple[str, str, list]], name: str) ->
     ax.grid(alpha=0.3)
     fig.tight_layout()
     save_figure(fig, path, dpi=100)
+
+
+def stress_plot(path: Path, stats: list[dict]) -> None:
+    """A stress sweep (``rlctl.evaluate.stress`` rows): one panel per (disturbance,
+    scenario), mean approach speed against level, a line per controller; a level where
+    a controller broke the direction constraint in any episode is ringed red."""
+    keys = list(dict.fromkeys(s["disturbance"] for s in stats))
+    scenarios = list(dict.fromkeys(s["scenario"] for s in stats))
+    controllers = list(dict.fromkeys(s["controller"] for s in stats))
+    fig, axes = plt.subplots(
+        len(keys),
+        len(scenarios),
+        figsize=(3.4 * len(scenarios) + 2.2, 2.8 * len(keys)),
+        squeeze=False,
+    )
+    for row, key in zip(axes, keys, strict=True):
+        levels = list(dict.fromkeys(s["level"] for s in stats if s["disturbance"] == key))
+        for ax, scenario in zip(row, scenarios, strict=True):
+            for color, controller in enumerate(controllers):
+                mine = {
+                    s["level"]: s
+                    for s in stats
+                    if (s["disturbance"], s["scenario"], s["controller"])
+                    == (key, scenario, controller)
+                }
+                x = [i for i, level in enumerate(levels) if level in mine]
+                y = [mine[levels[i]]["mean_approach_speed"] for i in x]
+                ax.plot(x, y, marker="o", ms=3, color=f"C{color}", label=controller)
+                bad = [i for i in x if mine[levels[i]]["violating_episodes"]]
+                bad_y = [mine[levels[i]]["mean_approach_speed"] for i in bad]
+                ax.scatter(bad, bad_y, s=60, facecolors="none", edgecolors="red", zorder=3)
+            ax.set_xticks(range(len(levels)), levels, fontsize=7)
+            ax.set_title(f"{scenario}: env.{key}", fontsize=8)
+            ax.tick_params(labelsize=7)
+        row[0].set_ylabel("approach speed (m/s)", fontsize=8)
+    axes[0][-1].legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle("stress: red ring = direction constraint broken in an episode", fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / fig.get_figheight()))  # room for the title
+    save_figure(fig, path)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 
 import torch
 
@@ -11,6 +11,7 @@ from rlctl.schema.airframe import check_airframe
 from rlctl.schema.checks import check_range, require
 from rlctl.schema.control import CONE_SLACK, ControlSpec
 from rlctl.sim.physics import FlightLimits, min_turn_radius, roll_lag
+from rlctl.sim.randomize import RANDOMIZABLE
 from rlctl.sim.scenario import ScenarioSpec
 from rlctl.sim.sensing import Sensing
 from rlctl.sim.wind import GUST_TRUNCATION, wind_bound
@@ -44,6 +45,10 @@ class EnvSpec(FlightLimits):
     Douglas A-4 flown by a track- and speed-hold autopilot on the same commands
     (``rlctl.sim.airframe``; ``pip install rlctl[jsbsim]``), a cross-check, not a model
     to train on."""
+    randomize: list[str] = field(default_factory=list)
+    """Disturbances each episode draws its own level of, uniform from none to the value
+    set here (``rlctl.sim.randomize``): any of wind_speed, gust_sigma, position_noise,
+    heading_noise, action_delay. Domain randomization for training."""
 
     def limits(self) -> FlightLimits:
         """The physics alone, as the simulator and the controllers take it."""
@@ -99,6 +104,12 @@ def validate_env(env: EnvSpec) -> None:
         require(getattr(env, key) >= 0, f"env.{key}", getattr(env, key), f">= 0 {unit}")
     require(env.fix_interval >= 1, "env.fix_interval", env.fix_interval, ">= 1 control steps")
     check_airframe(env)
+    for key in env.randomize:
+        require(key in RANDOMIZABLE, "env.randomize", key, f"keys among {RANDOMIZABLE}")
+        require(getattr(env, key) > 0, f"env.{key}", getattr(env, key), "> 0 to randomize it")
+    require(
+        len(set(env.randomize)) == len(env.randomize), "env.randomize", env.randomize, "no repeat"
+    )
 
 
 DIRECTION_CONSTRAINTS = ("heading", "ground_track")

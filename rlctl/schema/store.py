@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from hydra.core.config_store import ConfigStore
 
-from rlctl.schema import analysis, certify, control, env, reproduce, supervisor, train
+from rlctl.schema import analysis, certify, control, env, reproduce, stress, supervisor, train
 from rlctl.schema import eval as evaluation
 from rlctl.schema.grid import GridSpec
 from rlctl.sim.scenario import ScenarioSpec
@@ -20,6 +20,7 @@ APPS = {
     "export_c_schema": analysis.ExportCConfig,
     "reproduce_schema": reproduce.ReproduceConfig,
     "certify_schema": certify.CertifyConfig,
+    "stress_schema": stress.StressConfig,
 }
 GROUPS = {
     "variant": train.VariantSpec,

@@ -17,6 +17,7 @@ import torch
 
 from rlctl.sim.physics import wrap_angle
 from rlctl.sim.random import name_code, normal_pair, step_keys
+from rlctl.sim.randomize import level_scale
 
 _POSITION, _HEADING = name_code("fix_position"), name_code("fix_heading")  # compiled: no zlib
 FIX_KEYS = ("fix_x", "fix_y", "fix_heading")
@@ -47,12 +48,18 @@ def take_fix(
     rel_y: torch.Tensor,
     rel_heading: torch.Tensor,
     sensing: Sensing,
+    levels: dict | None = None,
 ) -> dict[str, torch.Tensor]:
     """A fix of the true relative geometry ``[N]`` at ``step`` ``[N]`` of the episodes keyed
-    ``key`` ``[N]``: the truth plus this step's errors."""
+    ``key`` ``[N]``: the truth plus this step's errors, scaled per episode where ``levels``
+    (the state, ``rlctl.sim.randomize``) randomizes them."""
+    levels = levels or {}
     keys = step_keys(key, step)
-    position = sensing.position_noise * normal_pair(keys, _POSITION)
-    heading = sensing.heading_noise * normal_pair(keys, _HEADING)[:, 0]
+    sigma = sensing.position_noise * level_scale(levels, "position_noise")
+    sigma = sigma.unsqueeze(-1) if torch.is_tensor(sigma) else sigma
+    position = sigma * normal_pair(keys, _POSITION)
+    heading_sigma = sensing.heading_noise * level_scale(levels, "heading_noise")
+    heading = heading_sigma * normal_pair(keys, _HEADING)[:, 0]
     return {
         "fix_x": rel_x + position[:, 0],
         "fix_y": rel_y + position[:, 1],
@@ -65,8 +72,15 @@ def next_fix(
 ) -> dict[str, torch.Tensor]:
     """The fix after the control step that ends at ``step`` ``[N]``: a new one where ``step``
     is a multiple of the fix interval, else the one ``held`` (the state before the step)."""
-    fresh = take_fix(held["sense_key"], step, rel_x, rel_y, rel_heading, sensing)
+    fresh = take_fix(held["sense_key"], step, rel_x, rel_y, rel_heading, sensing, held)
     if sensing.fix_interval == 1:
         return fresh
     due = step % sensing.fix_interval == 0
     return {k: torch.where(due, fresh[k], held[k]) for k in FIX_KEYS}
+
+
+def show_fix(s: dict, out: dict) -> None:
+    """Show controllers the fix of state ``s``, the truth kept as ``true_rel_*``."""
+    out["true_rel_pos"], out["true_rel_heading"] = out["rel_pos"], out["rel_heading"]
+    out["rel_pos"] = torch.stack((s["fix_x"], s["fix_y"])).T  # [N, 2] view of contiguous rows
+    out["rel_heading"] = s["fix_heading"]

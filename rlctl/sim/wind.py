@@ -23,6 +23,7 @@ import torch
 
 from rlctl.sim.physics import FlightLimits
 from rlctl.sim.random import name_code, normal_pair, step_keys, uniform_range
+from rlctl.sim.randomize import level_scale
 
 GUST_TRUNCATION = 4.0
 """Largest gust magnitude, in units of ``gust_sigma``."""
@@ -44,27 +45,37 @@ def gust_decay(limits: FlightLimits) -> float:
     return math.exp(-limits.dt * limits.swarm_speed / limits.gust_length)
 
 
-def _truncate(gust: torch.Tensor, limits: FlightLimits) -> torch.Tensor:
+def _gust_sigma(state: dict, limits: FlightLimits):
+    """The gust intensity of each episode: ``gust_sigma``, scaled where it is randomized
+    (``rlctl.sim.randomize``), as ``[N, 1]`` or a number."""
+    scale = level_scale(state, "gust_sigma")
+    return limits.gust_sigma * (scale.unsqueeze(-1) if torch.is_tensor(scale) else scale)
+
+
+def _truncate(gust: torch.Tensor, sigma) -> torch.Tensor:
     """Scale gusts ``[N, 2]`` longer than ``GUST_TRUNCATION`` sigma back to that length."""
-    top = GUST_TRUNCATION * limits.gust_sigma
+    top = GUST_TRUNCATION * sigma
     length = torch.linalg.vector_norm(gust, dim=-1, keepdim=True)
     return gust * torch.clamp(top / length.clamp_min(1e-30), max=1.0)
 
 
-def initial_wind(keys: torch.Tensor, limits: FlightLimits) -> dict[str, torch.Tensor]:
+def initial_wind(
+    keys: torch.Tensor, limits: FlightLimits, levels: dict | None = None
+) -> dict[str, torch.Tensor]:
     """The wind state of the episodes with ``keys`` ``[N]`` at their spawn (world frame).
 
     The constant wind blows from a direction drawn per episode (uniform, so uniform relative
     to the swarm too); the gust starts in its stationary distribution. ``wind_key`` keys the
     episode's gust stream: step t's draw is a pure function of (seed, episode, t).
+    ``levels``: the episodes' randomized levels (``rlctl.sim.randomize``), if any.
     """
+    levels = levels or {}
     direction = uniform_range(keys, "wind_direction", -math.pi, math.pi)
-    state = {
-        "wind_x": limits.wind_speed * torch.cos(direction),
-        "wind_y": limits.wind_speed * torch.sin(direction),
-    }
+    speed = limits.wind_speed * level_scale(levels, "wind_speed")
+    state = {"wind_x": speed * torch.cos(direction), "wind_y": speed * torch.sin(direction)}
     if limits.gust_sigma > 0:
-        gust = _truncate(limits.gust_sigma * normal_pair(keys, "gust_start"), limits)
+        sigma = _gust_sigma(levels, limits)
+        gust = _truncate(sigma * normal_pair(keys, "gust_start"), sigma)
         state.update(gust_x=gust[:, 0].contiguous(), gust_y=gust[:, 1].contiguous())
         state["wind_key"] = keys
     return state
@@ -75,11 +86,11 @@ def step_wind(state: dict, limits: FlightLimits) -> dict[str, torch.Tensor]:
     constant wind stays)."""
     out = {"wind_x": state["wind_x"], "wind_y": state["wind_y"]}
     if "gust_x" in state:
-        a = gust_decay(limits)
+        a, sigma = gust_decay(limits), _gust_sigma(state, limits)
         n = normal_pair(step_keys(state["wind_key"], state["step_count"]), _GUST)
-        kick = (limits.gust_sigma * math.sqrt(1.0 - a * a)) * n
+        kick = (sigma * math.sqrt(1.0 - a * a)) * n
         gust = torch.stack((state["gust_x"], state["gust_y"]), dim=-1) * a + kick
-        gust = _truncate(gust, limits)
+        gust = _truncate(gust, sigma)
         out.update(gust_x=gust[:, 0].contiguous(), gust_y=gust[:, 1].contiguous())
         out["wind_key"] = state["wind_key"]
     return out
