@@ -30,7 +30,7 @@ from rlctl.schema.eval import EvalConfig
 from rlctl.schema.stress import Level, StressConfig, stress_levels
 
 LEVEL_CONFIG = "level.yaml"
-"""What a level's metrics were flown with: config, file digests, code (``_level_identity``);
+"""What a level's metrics were flown with: config, file digests, code (``_run_identity``);
 only a level with the same is read back."""
 
 
@@ -56,20 +56,20 @@ def _level_yaml(cfg: EvalConfig) -> str:
     return OmegaConf.to_yaml(OmegaConf.structured(replace(cfg, progress=False, workers=0)))
 
 
-def _level_identity(cfg: EvalConfig) -> str:
-    """What decides a level's numbers: its config, the content of the files it reads, and
-    the code (commit, uncommitted changes, package versions)."""
+def _run_identity(cfg: StressConfig) -> str:
+    """What decides every level's numbers beside its config, the same at every level: the
+    content of the files it reads and the code (commit, uncommitted changes, packages)."""
     files = [cfg.policy, cfg.grid, cfg.supervisor.trust_map]
     digests = {str(f): file_sha256(policy_path(Path(f))) for f in files if f and Path(f).exists()}
     made = provenance()
     code = {k: made[k] for k in ("git_commit", "git_dirty", "packages")}
-    return _level_yaml(cfg) + OmegaConf.to_yaml({"files": digests, "code": code})
+    return OmegaConf.to_yaml({"files": digests, "code": code})
 
 
-def _fly_level(level: Level, level_dir: Path, flown: dict[str, Path]) -> list[dict]:
+def _fly_level(level: Level, level_dir: Path, run_identity: str, flown: dict[str, Path]):
     """The level's metrics rows: read back if ``level_dir`` (or an identical level flown
     earlier in this run, ``flown``: identity -> directory) holds them, else flown."""
-    text = _level_identity(level.config)
+    text = _level_yaml(level.config) + run_identity
     finished = (level_dir / DONE).exists() and (level_dir / LEVEL_CONFIG).exists()
     if not (finished and (level_dir / LEVEL_CONFIG).read_text() == text):
         level_dir.mkdir(parents=True, exist_ok=True)
@@ -93,10 +93,11 @@ def run_stress(cfg: StressConfig, run_dir: Path) -> None:
     for name in (DONE, "stress.csv", "stress.md", "stress.png"):  # another config's, if any
         (run_dir / name).unlink(missing_ok=True)
     flown: dict[str, Path] = {}
+    run_identity = _run_identity(cfg)
     stats = []
     for level in levels:
-        rows = _fly_level(level, run_dir / "levels" / level.name, flown)
-        stats += level_stats(level.key, level.name.split("=", 1)[1], rows)
+        rows = _fly_level(level, run_dir / "levels" / level.name, run_identity, flown)
+        stats += level_stats(level.key, level.label, rows)
     write_stress_csv(run_dir / "stress.csv", stats)
     text = stress_markdown(stats, cfg.episodes)
     atomic_write_text(run_dir / "stress.md", text)

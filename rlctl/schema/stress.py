@@ -47,9 +47,14 @@ class Level:
     config: EvalConfig
 
     @property
+    def label(self) -> str:
+        """``60`` (``null`` for None): the level's column title."""
+        return "null" if self.value is None else str(self.value)
+
+    @property
     def name(self) -> str:
-        """``roll_rate=60``: the level's directory and its column title."""
-        return f"{self.key}={'null' if self.value is None else self.value}"
+        """``roll_rate=60``: the level's directory."""
+        return f"{self.key}={self.label}"
 
 
 def _env_with(env: EnvSpec, key: str, value) -> EnvSpec:
