@@ -29,6 +29,7 @@ from rlctl.controllers.keyed import KeyedModule
 from rlctl.controllers.safeguards import with_safeguards
 from rlctl.envs.build import make_env
 from rlctl.evaluate.flight import run_episodes
+from rlctl.evaluate.runner import stable_seed
 from rlctl.policies.registry import ControllerContext, make_controller
 from rlctl.sim.physics import compliant_cone, normalize_command
 from tests.conftest import POLICY, eval_config
@@ -58,7 +59,7 @@ class EdgeSeeker(nn.Module):
 def controller(name, ctx, sc):
     """A registered controller, or the planted adversary inside the same safeguards."""
     if name != ADVERSARY:
-        return make_controller(name, ctx, 0, sc)
+        return make_controller(name, ctx, stable_seed(0, "turning", name), sc)
     seeker = EdgeSeeker(ctx.limits, ctx.control)
     module = KeyedModule(seeker, in_keys=["rel_heading", "swarm_rate"], out_keys=["action"])
     return with_safeguards(module, ctx.limits, ctx.control, ctx.safeguards)
@@ -77,7 +78,8 @@ def main() -> None:
             names = (*LAWS, ADVERSARY) + (("rl",) if margin == CFG.control.cone_margin else ())
             for name in names:
                 ctx = ControllerContext(env_spec.limits(), control, CFG.safeguards, str(POLICY))
-                env = make_env(env_spec, sc, num_envs=500, seed=0)
+                # the episodes `rlctl eval` flies on turning at seed 0
+                env = make_env(env_spec, sc, num_envs=500, seed=stable_seed(0, "turning"))
                 m = run_episodes(env, controller(name, ctx, sc), zigzag_threshold=5.0).metrics
                 broke = int((m["direction_violations"] > 0).sum())
                 speed = float(m["approach_speed"].mean())
