@@ -1,5 +1,6 @@
 """Env-steps/s of the batched TorchRL env (eager and compiled step), beside the bare
-physics kernel it wraps, the Gymnasium faces (single and vector) and roll dynamics.
+physics kernel it wraps, the Gymnasium faces (single, eager and compiled, and vector) and
+roll dynamics.
 
     .venv/bin/python experiments/benchmark_env.py [--quick]
 
@@ -115,8 +116,12 @@ def bench_vector(n: int, seconds: float) -> tuple[int, float]:
     return timed(step, seconds)
 
 
-def bench_gym(seconds: float) -> tuple[int, float]:
-    env = gymnasium.make(ENV_ID)
+def bench_gym(seconds: float, compile: bool) -> tuple[int, float, float]:
+    """(steps, elapsed, cold start) of ``gymnasium.make``'s env: its fused step
+    (``rlctl.envs.fused_step``), eager or compiled whole; the cold start is the
+    construction, reset and first step (the compilation, or inductor's on-disk cache)."""
+    start = time.perf_counter()
+    env = gymnasium.make(ENV_ID, env={"compile": compile})
     env.reset(seed=0)
     action = np.array(ACTION, dtype=np.float32)
 
@@ -126,7 +131,8 @@ def bench_gym(seconds: float) -> tuple[int, float]:
             env.reset()
 
     step()
-    return timed(step, seconds)
+    cold = time.perf_counter() - start
+    return (*timed(step, seconds), cold)
 
 
 def main() -> None:
@@ -149,8 +155,12 @@ def main() -> None:
     for n in SIZES[1:]:
         steps, elapsed = bench_vector(n, seconds)
         rows.append((n, "gymnasium.make_vec", n * steps / elapsed, 1e3 * elapsed / steps))
-    steps, elapsed = bench_gym(seconds)
-    rows.append((1, "gymnasium (gymnasium.make)", steps / elapsed, 1e3 * elapsed / steps))
+    for compile in (False, True):
+        steps, elapsed, cold = bench_gym(seconds, compile)
+        mode = "gymnasium.make, env.compile=true" if compile else "gymnasium (gymnasium.make)"
+        rows.append((1, mode, steps / elapsed, 1e3 * elapsed / steps))
+        if compile:
+            warmups.append(f"gymnasium.make with env.compile=true: {cold:.1f} s")
     steps, elapsed, _ = bench_torchrl(8192, False, seconds, roll_rate=60.0)
     rows.append(
         (8192, "torchrl, eager, roll_rate=60", 8192 * steps / elapsed, 1e3 * elapsed / steps)

@@ -119,3 +119,78 @@ def test_the_vector_env_resets_finished_envs_in_the_same_step():
     final = info["final_info"]["distance"][done]
     assert (final < before[done]).all()  # the finished episode's last step closed in
     assert (info["distance"][done] > 1500).all()  # obs and info: the next episode's start
+
+
+REALISM = {
+    "roll_rate": 60.0,
+    "wind_speed": 8.0,
+    "gust_sigma": 2.0,
+    "position_noise": 20.0,
+    "heading_noise": 1.0,
+    "fix_interval": 3,
+    "action_delay": 2,
+    "randomize": ["wind_speed", "action_delay"],
+}
+
+
+@pytest.mark.parametrize(
+    ("heading_only", "env", "reward"),
+    [
+        (False, {}, {}),
+        (True, {}, {"closing_weight": 0.5}),
+        (True, REALISM, {}),
+        (False, REALISM, {"violation_penalty": 3.0}),
+    ],
+)
+def test_the_fused_step_is_the_transformed_envs_step_bit_for_bit(heading_only, env, reward):
+    """The Gymnasium face steps through ``FusedStep``; the batched TorchRL env of one
+    drone, stepped by TorchRL, must give the very same numbers, whatever is switched on."""
+    import torch  # only here: the comparison steps the torch core directly
+
+    from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
+    from rlctl.envs.gym_env import make_core
+
+    kwargs = {"scenario": "catch_up", "env": env, "reward": reward, "heading_only": heading_only}
+    gym_env = DroneFormationGymEnv(**kwargs)
+    core = make_core(kwargs["scenario"], env, reward, heading_only, num_envs=1)
+    gym_env.reset(seed=5)
+    core.set_seed(5)
+    td = core.reset()
+    actions = np.random.default_rng(1).uniform(-1, 1, (80, 1 if heading_only else 2))
+    for action in actions.astype(np.float32):
+        obs, rew, terminated, truncated, info = gym_env.step(action)
+        td["action"] = torch.from_numpy(action).reshape(1, -1)
+        td = core.step(td)["next"]
+        np.testing.assert_array_equal(obs, td["observation"][0].clamp(-1, 1).numpy())
+        assert rew == float(td["reward"]) and info["distance"] == float(td["distance"])
+        assert (terminated, truncated) == (bool(td["terminated"]), bool(td["truncated"]))
+        for key in SAFEGUARD_FLAGS if heading_only else []:
+            assert info[key] == bool(td[key])
+        if terminated or truncated:
+            break
+    assert gym_env.unwrapped._env.base_env._state["step_count"] == td["step_count"][:, 0]
+
+
+def test_the_compiled_gym_step_flies_the_eager_one():
+    """``env={"compile": True}`` compiles the fused step whole: the same episode, to float
+    rounding, with the safeguards' flags and the episode's end exactly the eager ones."""
+    actions = np.random.default_rng(2).uniform(-1, 1, (120, 1)).astype(np.float32)
+    runs = []
+    for compile in (False, True):
+        env = DroneFormationGymEnv("catch_up", env={"compile": compile}, heading_only=True)
+        env.reset(seed=11)
+        trace = []
+        for action in actions:
+            obs, reward, terminated, truncated, info = env.step(action)
+            flags = (info["safeguard_direction"], info["safeguard_speed"])
+            trace.append((obs, reward, info["distance"], terminated, truncated, *flags))
+            if terminated or truncated:
+                break
+        runs.append(trace)
+    eager, compiled = runs
+    assert len(eager) == len(compiled) > 50
+    for a, b in zip(eager, compiled, strict=True):
+        np.testing.assert_allclose(a[0], b[0], atol=1e-4)
+        assert abs(a[1] - b[1]) < 1e-4 and abs(a[2] - b[2]) < 1e-2 + 1e-5 * a[2]
+        assert a[3:] == b[3:]
+    assert any(step[6] for step in eager)  # the speed rule acted: the flags carry a signal

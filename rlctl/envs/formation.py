@@ -86,6 +86,7 @@ class DroneFormationEnv(EnvBase):
         self._make_specs()
         self._state: dict[str, torch.Tensor] = {}
         self._plan = None
+        self.compile_step = compile_step
         self._advance = torch.compile(advance) if compile_step else advance
         self.set_seed(seed)
 

@@ -33,10 +33,12 @@ class FormationObservation(Transform):
         self.distance_scale = distance_scale
         self._observe = torch.compile(formation_observation) if compile else formation_observation
 
+    def compute(self, rel_pos: torch.Tensor, rel_heading: torch.Tensor) -> torch.Tensor:
+        """The observation of ``rel_pos`` ``[..., 2]`` and ``rel_heading`` ``[...]``."""
+        return self._observe(rel_pos, rel_heading, self.distance_scale)
+
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        obs = self._observe(
-            next_tensordict.get("rel_pos"), next_tensordict.get("rel_heading"), self.distance_scale
-        )
+        obs = self.compute(next_tensordict.get("rel_pos"), next_tensordict.get("rel_heading"))
         return next_tensordict.set(self.out_keys[0], obs)
 
     def _reset(self, tensordict, tensordict_reset):
@@ -76,13 +78,24 @@ class FormationReward(Transform):
         self.closing_weight = closing_weight
         self.closing_scale = closing_scale
 
-    def _step(self, tensordict, next_tensordict):
-        d = next_tensordict.get("distance").unsqueeze(-1)
+    def compute(
+        self, prev_distance: torch.Tensor, distance: torch.Tensor, violation: torch.Tensor
+    ) -> torch.Tensor:
+        """The reward ``[..., 1]`` of a step from ``prev_distance`` to ``distance`` ``[...]``,
+        ``violation`` ``[..., 1]`` its direction breach."""
+        d = distance.unsqueeze(-1)
         reward = squash_distance(d, self.distance_scale).mul_(-self.distance_weight)
         if self.closing_weight:
-            closed = tensordict.get("distance").unsqueeze(-1) - d
+            closed = prev_distance.unsqueeze(-1) - d
             reward.add_(closed, alpha=self.closing_weight / self.closing_scale)
-        reward.add_(next_tensordict.get("violation"), alpha=-self.violation_penalty)
+        return reward.add_(violation, alpha=-self.violation_penalty)
+
+    def _step(self, tensordict, next_tensordict):
+        reward = self.compute(
+            tensordict.get("distance"),
+            next_tensordict.get("distance"),
+            next_tensordict.get("violation"),
+        )
         return next_tensordict.set("reward", reward)
 
     def _call(self, next_tensordict):
