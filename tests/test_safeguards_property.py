@@ -62,6 +62,8 @@ physics = st.fixed_dictionaries(
         "dt": st.floats(0.5, 10.0),
         "substeps_above_edge": st.integers(0, 2),
         "action_delay": st.sampled_from([0, 0, 1, 3]),
+        # braking slower than accelerating (a fraction of a_max), or at a_max (None)
+        "a_brake_frac": st.sampled_from([None, None, 0.1, 0.4]),
     }
 )
 policies = st.one_of(
@@ -150,7 +152,9 @@ def test_any_policy_with_safeguards_joins_without_violation(
     with roll dynamics, the roll rate 0-100 % above its least (and >= ROLL_FLOOR) at a cone
     margin of 10-30 deg; an actuation delay of 0, 1 or 3 control steps (then compliance only:
     with k dt = 29 s and a_max = 1 the shipped policy's safeguards left train episodes 2-4 km
-    short); in wind (a third of the examples) compliance on the heading or the ground track
+    short); braking at 10 or 40 % of a_max (half the examples), then compliance only (the
+    speed rule's v_min takes that much longer to reach); in wind (a third of the examples)
+    compliance on the heading or the ground track
     (then compliance only: gusts move a 5 m join); with sensing errors and stale fixes (a
     third), compliance only: the flown command is inside the cone whatever the rules see."""
     vs = phys["swarm_speed"]
@@ -176,6 +180,8 @@ def test_any_policy_with_safeguards_joins_without_violation(
     env_spec.substeps = edge.substeps + phys["substeps_above_edge"]
     env_spec.a_max = phys["a_max"]
     env_spec.action_delay = phys["action_delay"]
+    if phys["a_brake_frac"] is not None:
+        env_spec.a_brake = phys["a_brake_frac"] * phys["a_max"]
     control = CFG.control
     if roll is not None:
         env_spec, sc, control = _with_roll(env_spec, sc, control, roll)
@@ -187,6 +193,7 @@ def test_any_policy_with_safeguards_joins_without_violation(
     if sensing is not None:
         env_spec.position_noise, env_spec.heading_noise, env_spec.fix_interval = sensing
     exact = env_spec.action_delay == 0 and wind is None and sensing is None
+    exact = exact and env_spec.a_brake is None
     if not exact:  # compliance only: 1000 control steps, time for several swarm turns
         sc.max_steps = 1000
     validate_env(env_spec)

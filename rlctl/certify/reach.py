@@ -18,15 +18,17 @@ import torch
 
 from rlctl.certify.boxes import cos_interval, sin_interval, split_widest
 from rlctl.certify.subject import Subject
+from rlctl.sim.physics import braking
 
 LIMIT = math.pi / 2 - 1e-5
 """|heading| proven below this: a rounding margin for the float32 simulator."""
 
 
 def _new_speed(v, cmd, limits, h):
-    """Speed after a sub-step; ``clamp(cmd, v - a h, v + a h)`` clamped is monotone in both."""
-    step = limits.a_max * h
-    return torch.minimum(torch.maximum(cmd, v - step), v + step).clamp(limits.v_min, limits.v_max)
+    """Speed after a sub-step; ``clamp(cmd, v - b h, v + a h)`` clamped is monotone in both
+    (b: ``braking``)."""
+    up, down = limits.a_max * h, braking(limits) * h
+    return torch.minimum(torch.maximum(cmd, v - down), v + up).clamp(limits.v_min, limits.v_max)
 
 
 def _substep(state, cmd, limits, h):

@@ -17,6 +17,7 @@ def check_airframe(env) -> None:
         return
     why = f"with env.airframe={env.airframe}"
     require(env.roll_rate is None, "env.roll_rate", env.roll_rate, f"null {why} (its own roll)")
+    require(env.a_brake is None, "env.a_brake", env.a_brake, f"null {why} (its own drag)")
     for key in ("wind_speed", "gust_sigma"):
         require(getattr(env, key) == 0, f"env.{key}", getattr(env, key), f"0 {why} (still air)")
     require(not env.compile, "env.compile", env.compile, f"false {why} (stepped in Python)")

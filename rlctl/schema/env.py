@@ -96,8 +96,9 @@ def validate_env(env: EnvSpec) -> None:
     )
     for key in ("substeps", "max_steps"):
         require(getattr(env, key) >= 1, f"env.{key}", getattr(env, key), ">= 1")
-    if env.roll_rate is not None:
-        require(env.roll_rate > 0, "env.roll_rate", env.roll_rate, "> 0 deg/s, or null")
+    for key, unit in (("roll_rate", "deg/s"), ("a_brake", "m/s^2")):
+        value = getattr(env, key)
+        require(value is None or value > 0, f"env.{key}", value, f"> 0 {unit}, or null")
     require(env.action_delay >= 0, "env.action_delay", env.action_delay, ">= 0 control steps")
     _check_wind(env)
     for key, unit in (("position_noise", "m"), ("heading_noise", "deg")):

@@ -14,6 +14,7 @@ from rlctl.schema.eval import EvalConfig, validate_eval
 
 DISTURBANCES = (
     "roll_rate",
+    "a_brake",
     "wind_speed",
     "gust_sigma",
     "gust_length",
@@ -23,6 +24,8 @@ DISTURBANCES = (
     "fix_interval",
 )
 """The ``env`` keys a stress sweep may vary: the realism options (``docs/methods.md``)."""
+NULLABLE = ("roll_rate", "a_brake")
+"""Of those, the keys whose null is a level: the point model's instant turn, braking at a_max."""
 
 
 @dataclass
@@ -65,7 +68,7 @@ def _env_with(env: EnvSpec, key: str, value) -> EnvSpec:
         kind = type(getattr(env, key)).__name__ if getattr(env, key) is not None else "number"
         raise ConfigError(
             f"levels.{key}={value!r} is invalid: allowed a value of env.{key}'s type "
-            f"({kind}{' or null' if key == 'roll_rate' else ''})"
+            f"({kind}{' or null' if key in NULLABLE else ''})"
         ) from err
     return OmegaConf.to_object(node)
 

@@ -34,7 +34,12 @@ class FlightLimits:
     v_max: float = 200.0
     """The drone's fastest airspeed (m/s)."""
     a_max: float = 10.0
-    """Largest change of speed per second (m/s^2)."""
+    """Largest change of speed per second (m/s^2); also the largest braking unless
+    ``a_brake`` is set."""
+    a_brake: float | None = None
+    """Largest loss of speed per second (m/s^2), when braking differs from accelerating:
+    a fixed wing sheds speed by drag alone (the JSBSim A-4 slows from 140 to 73 m/s in
+    49 s, about 1.4 m/s^2; experiments/results/realism/airframe_response.md). None: a_max."""
     a_lat_max: float = 30.0
     """Largest lateral acceleration (m/s^2): turn rate a_lat_max / v at speed v."""
     dt: float = 1.0
@@ -121,9 +126,10 @@ def step_limits(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """One physics sub-step of length ``h``: move heading and speed toward their targets.
 
-    Longitudinal acceleration is bounded by a_max, lateral acceleration v * turn_rate by
-    a_lat_max (at the larger of the two speeds of the sub-step), and the speed stays within
-    [v_min, v_max]. Returns the new heading, the new speed and the heading change.
+    Longitudinal acceleration is bounded by a_max (braking by ``braking``), lateral
+    acceleration v * turn_rate by a_lat_max (at the larger of the two speeds of the
+    sub-step), and the speed stays within [v_min, v_max]. Returns the new heading, the new
+    speed and the heading change.
     """
     new_speed = _speed_step(speed, target_speed, limits, h)
     max_turn = (limits.a_lat_max * h) / torch.maximum(speed, new_speed)
@@ -132,9 +138,15 @@ def step_limits(
 
 
 def _speed_step(speed, target_speed, limits: FlightLimits, h: float) -> torch.Tensor:
-    """Speed toward its target by at most a_max h, within [v_min, v_max]."""
-    dv = (target_speed - speed).clamp(-limits.a_max * h, limits.a_max * h)
+    """Speed toward its target by at most a_max h up and ``braking`` h down, within
+    [v_min, v_max]."""
+    dv = (target_speed - speed).clamp(-braking(limits) * h, limits.a_max * h)
     return (speed + dv).clamp(limits.v_min, limits.v_max)
+
+
+def braking(limits: FlightLimits) -> float:
+    """The largest loss of speed per second (m/s^2): ``a_brake``, or a_max."""
+    return limits.a_max if limits.a_brake is None else limits.a_brake
 
 
 def bank_limit(limits: FlightLimits) -> float:
