@@ -9,12 +9,16 @@ it asks 20 deg at 180 deg/s, 40 deg at 60 deg/s and 52 deg at 40 deg/s. This fli
 safeguarded laws (and the shipped heading-only policy, whose file carries its 10 deg
 margin) at narrower margins anyway, spawns within the validator's drift limit, seed 0,
 500 episodes each, to show what the refusal protects against and how much of the margin
-the episodes use. Beside them flies a planted adversary inside the same safeguards,
+the episodes use. Beside them fly two planted adversaries inside the same safeguards.
 ``EdgeSeeker``: it commands the cone's edge (90 deg - margin off the swarm, which the
 direction rule lets through) on the side the swarm's turn pushes the drone over, at
 v_max (where out-turning the swarm takes the steepest bank) unless the speed rule sets
 the speed. Every turn reversal of the swarm makes it reverse across the whole cone and
-arrive banked toward the edge the swarm is turning it past: the case ``roll_lag`` bounds.
+arrive banked toward the edge the swarm is turning it past: the case ``roll_lag``
+bounds. ``Lookahead`` searches instead: each step it flies ten constant commands (five
+headings across the cone, at v_min and v_max) four steps ahead on the true dynamics from
+the drone's true heading, speed and bank, the swarm turning at its current rate, and
+commands the one that carries the heading furthest from the swarm's.
 Prints a markdown table.
 """
 
@@ -31,7 +35,7 @@ from rlctl.envs.build import make_env
 from rlctl.evaluate.flight import run_episodes
 from rlctl.evaluate.runner import stable_seed
 from rlctl.policies.registry import ControllerContext, make_controller
-from rlctl.sim.physics import compliant_cone, normalize_command
+from rlctl.sim.physics import compliant_cone, integrate, normalize_command, wrap_angle
 from tests.conftest import POLICY, eval_config
 
 CFG = eval_config()
@@ -40,6 +44,7 @@ LEVELS = ((180.0, 20.0, 83.0), (60.0, 40.0, 76.0), (40.0, 52.0, 71.0))
 MARGINS = (10.0, 15.0, 20.0, 30.0, 40.0, 52.0)
 LAWS = ("proportional+safeguards", "intercept+safeguards", "random+safeguards")
 ADVERSARY = "edge seeker + safeguards"
+ADVERSARIES = (ADVERSARY, "lookahead + safeguards")
 
 
 class EdgeSeeker(nn.Module):
@@ -56,13 +61,47 @@ class EdgeSeeker(nn.Module):
         return normalize_command(side * self.edge, speed, self.limits)
 
 
+class Lookahead(nn.Module):
+    """The searching adversary (module docstring)."""
+
+    HORIZON = 4  # control steps
+
+    def __init__(self, limits, control):
+        super().__init__()
+        self.limits = limits
+        edge = compliant_cone(math.radians(control.cone_margin))
+        headings = torch.tensor([-1.0, -0.5, 0.0, 0.5, 1.0]) * edge
+        speeds = torch.tensor([limits.v_min, limits.v_max])
+        self.headings = headings.repeat(2)  # [10] candidates
+        self.speeds = speeds.repeat_interleave(5)
+
+    def forward(self, drone_heading, speed, swarm_heading, swarm_rate, bank):
+        n, c, lim = drone_heading.shape[0], self.headings.numel(), self.limits
+        rep = lambda t: t.repeat_interleave(c)  # noqa: E731 - [N] -> [N * c], candidate-minor
+        cmd_h, cmd_v = self.headings.repeat(n), self.speeds.repeat(n)
+        h, v, b, sw = rep(drone_heading), rep(speed), rep(bank), rep(swarm_heading)
+        rate, zero = rep(swarm_rate), torch.zeros(n * c)
+        widest = zero
+        for _ in range(self.HORIZON):
+            _, _, h, v, _, b = integrate(zero, zero, h, v, sw, rate, cmd_h, cmd_v, lim, b)
+            sw = sw + rate * lim.dt
+            widest = torch.maximum(widest, wrap_angle(h - sw).abs())
+        best = widest.view(n, c).argmax(-1)
+        return normalize_command(self.headings[best], self.speeds[best], lim)
+
+
 def controller(name, ctx, sc):
-    """A registered controller, or the planted adversary inside the same safeguards."""
-    if name != ADVERSARY:
+    """A registered controller, or a planted adversary inside the same safeguards."""
+    if name not in ADVERSARIES:
         return make_controller(name, ctx, stable_seed(0, "turning", name), sc)
-    seeker = EdgeSeeker(ctx.limits, ctx.control)
-    module = KeyedModule(seeker, in_keys=["rel_heading", "swarm_rate"], out_keys=["action"])
-    return with_safeguards(module, ctx.limits, ctx.control, ctx.safeguards)
+    if name == ADVERSARY:
+        module = EdgeSeeker(ctx.limits, ctx.control)
+        keys = ["rel_heading", "swarm_rate"]
+    else:
+        module = Lookahead(ctx.limits, ctx.control)
+        keys = ["drone_heading", "speed", "swarm_heading", "swarm_rate", "bank"]
+    policy = KeyedModule(module, in_keys=keys, out_keys=["action"])
+    return with_safeguards(policy, ctx.limits, ctx.control, ctx.safeguards)
 
 
 def main() -> None:
@@ -75,7 +114,7 @@ def main() -> None:
         for margin in (m for m in MARGINS if m <= needed):
             control = replace(CFG.control, cone_margin=margin)
             verdict = "accepts" if margin >= needed else "refuses"
-            names = (*LAWS, ADVERSARY) + (("rl",) if margin == CFG.control.cone_margin else ())
+            names = (*LAWS, *ADVERSARIES) + (("rl",) if margin == CFG.control.cone_margin else ())
             for name in names:
                 ctx = ControllerContext(env_spec.limits(), control, CFG.safeguards, str(POLICY))
                 # the episodes `rlctl eval` flies on turning at seed 0
