@@ -19,7 +19,9 @@ import dataclasses
 import os
 import platform
 import shlex
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -135,6 +137,44 @@ def bench_gym(seconds: float, compile: bool) -> tuple[int, float, float]:
     return (*timed(step, seconds), cold)
 
 
+COLD_START = """
+import time, numpy as np
+start = time.perf_counter()
+from rlctl.envs.gym_env import DroneFormationGymEnv
+env = DroneFormationGymEnv(env={"compile": True})
+env.reset(seed=0)
+env.step(np.zeros(2, np.float32))
+print(time.perf_counter() - start)
+"""
+
+
+def cold_start() -> float:
+    """Seconds from import to the first step of the compiled Gymnasium face in a fresh
+    process with an empty inductor cache: what a user's first run waits."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": cache}
+        ran = subprocess.run(
+            [sys.executable, "-c", COLD_START], env=env, capture_output=True, text=True, check=True
+        )
+    return float(ran.stdout.strip().splitlines()[-1])
+
+
+def gym_rows(seconds: float) -> tuple[list, list[str]]:
+    """The single Gymnasium face's rows, eager and compiled, and its start-up notes."""
+    rows, notes = [], []
+    for compile in (False, True):
+        steps, elapsed, cold = bench_gym(seconds, compile)
+        mode = "gymnasium.make, env.compile=true" if compile else "gymnasium (gymnasium.make)"
+        rows.append((1, mode, steps / elapsed, 1e3 * elapsed / steps))
+        if compile:
+            notes.append(
+                "gymnasium.make with env.compile=true, from construction to the first step: "
+                f"{cold:.1f} s in this process (inductor's on-disk cache when warm); "
+                f"{cold_start():.1f} s from import in a fresh process with an empty cache."
+            )
+    return rows, notes
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="time briefly, do not write")
@@ -155,12 +195,8 @@ def main() -> None:
     for n in SIZES[1:]:
         steps, elapsed = bench_vector(n, seconds)
         rows.append((n, "gymnasium.make_vec", n * steps / elapsed, 1e3 * elapsed / steps))
-    for compile in (False, True):
-        steps, elapsed, cold = bench_gym(seconds, compile)
-        mode = "gymnasium.make, env.compile=true" if compile else "gymnasium (gymnasium.make)"
-        rows.append((1, mode, steps / elapsed, 1e3 * elapsed / steps))
-        if compile:
-            warmups.append(f"gymnasium.make with env.compile=true: {cold:.1f} s")
+    gym, notes = gym_rows(seconds)
+    rows += gym
     steps, elapsed, _ = bench_torchrl(8192, False, seconds, roll_rate=60.0)
     rows.append(
         (8192, "torchrl, eager, roll_rate=60", 8192 * steps / elapsed, 1e3 * elapsed / steps)
@@ -175,6 +211,10 @@ def main() -> None:
         "",
         "torch.compile warm-up (first 3 steps: compilation, or inductor's on-disk cache when "
         f"warm): {'; '.join(warmups)}.",
+        "",
+        *notes,
+        "",
+        "The roll row spawns within ±80° (what roll dynamics accept), the others within ±90°.",
         "",
         f"Hardware: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
         f"torch {torch.__version__}, {torch.get_num_threads()} torch threads, "

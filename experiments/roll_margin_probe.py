@@ -14,10 +14,11 @@ the episodes use. Beside them fly two planted adversaries inside the same safegu
 direction rule lets through) on the side the swarm's turn pushes the drone over, at
 v_max (where out-turning the swarm takes the steepest bank) unless the speed rule sets
 the speed. Every turn reversal of the swarm makes it reverse across the whole cone and
-arrive banked toward the edge the swarm is turning it past: the case ``roll_lag``
-bounds. ``Lookahead`` searches instead: each step it flies ten constant commands (five
-headings across the cone, at v_min and v_max) four steps ahead on the true dynamics from
-the drone's true heading, speed and bank, the swarm turning at its current rate, and
+arrive banked toward the edge the swarm is turning it past: it aims at the case
+``roll_lag`` bounds, without the full wrong-way bank that bound allows for.
+``Lookahead`` searches instead: each step it flies ten constant commands (five headings
+across the cone, at v_min and v_max) four steps ahead on the true dynamics from the
+drone's true heading, speed and bank, the swarm turning at its current rate, and
 commands the one that carries the heading furthest from the swarm's.
 Prints a markdown table.
 """

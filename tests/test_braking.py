@@ -2,6 +2,7 @@
 moves the speed, its default is the old physics bit for bit, and the certificate's
 reachability steps the speed as the simulator does."""
 
+import math
 import re
 from dataclasses import replace
 
@@ -37,7 +38,19 @@ def test_speed_falls_at_most_a_brake_and_rises_at_most_a_max(cfg, roll_rate):
     assert accel.min() < -1.5 + 1e-3 and accel.max() > env_spec.a_max - 1e-3
 
 
-def test_a_brake_at_a_max_is_the_default_physics_bit_for_bit(cfg):
+def test_the_default_braking_is_the_old_speed_step_bit_for_bit():
+    """``a_brake`` null: the speed step is the one written before braking had its own
+    limit, ``clamp(-a_max h, a_max h)``, bit for bit; and ``a_brake = a_max`` is the same."""
+    gen = torch.Generator().manual_seed(2)
+    speed, target = 70 + 130 * torch.rand(2, 4096, generator=gen)
+    for limits in (FlightLimits(), FlightLimits(a_brake=FlightLimits().a_max)):
+        for h in (0.2, 1.0, 1 / 3):
+            dv = (target - speed).clamp(-limits.a_max * h, limits.a_max * h)
+            old = (speed + dv).clamp(limits.v_min, limits.v_max)
+            assert torch.equal(_speed_step(speed, target, limits, h), old)
+
+
+def test_a_brake_at_a_max_flies_the_default_env_bit_for_bit(cfg):
     default = _fly(cfg, cfg.env, steps=30)
     explicit = _fly(cfg, replace(cfg.env, a_brake=cfg.env.a_max), steps=30)
     for a, b in zip(default, explicit, strict=True):
@@ -75,11 +88,16 @@ def test_the_certificates_speed_step_is_the_simulators():
 @pytest.mark.parametrize(
     ("values", "message"),
     [
-        ({"a_brake": 0.0}, "env.a_brake=0.0 is invalid: allowed > 0 m/s^2, or null"),
-        ({"a_brake": -2.0}, "env.a_brake=-2.0 is invalid: allowed > 0 m/s^2, or null"),
+        ({"a_brake": 0.0}, "env.a_brake=0.0 is invalid: allowed > 0 m/s^2 and finite, or null"),
+        ({"a_brake": -2.0}, "env.a_brake=-2.0 is invalid: allowed > 0 m/s^2 and finite, or null"),
+        (
+            {"a_brake": math.inf},
+            "env.a_brake=inf is invalid: allowed > 0 m/s^2 and finite, or null",
+        ),
         ({"a_brake": 2.0, "airframe": "A4"}, "allowed null with env.airframe=A4 (its own drag)"),
     ],
 )
 def test_a_bad_braking_limit_is_refused_in_one_line(cfg, values, message):
-    with pytest.raises(ConfigError, match=re.escape(message)):
+    with pytest.raises(ConfigError, match=re.escape(message)) as refused:
         validate_env(replace(cfg.env, **values))
+    assert "\n" not in str(refused.value)

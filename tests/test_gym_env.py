@@ -129,7 +129,8 @@ REALISM = {
     "heading_noise": 1.0,
     "fix_interval": 3,
     "action_delay": 2,
-    "randomize": ["wind_speed", "action_delay"],
+    "a_brake": 2.0,
+    "randomize": ["wind_speed", "gust_sigma", "position_noise", "action_delay"],
 }
 
 
@@ -153,44 +154,108 @@ def test_the_fused_step_is_the_transformed_envs_step_bit_for_bit(heading_only, e
     kwargs = {"scenario": "catch_up", "env": env, "reward": reward, "heading_only": heading_only}
     gym_env = DroneFormationGymEnv(**kwargs)
     core = make_core(kwargs["scenario"], env, reward, heading_only, num_envs=1)
-    gym_env.reset(seed=5)
-    core.set_seed(5)
-    td = core.reset()
     actions = np.random.default_rng(1).uniform(-1, 1, (80, 1 if heading_only else 2))
-    for action in actions.astype(np.float32):
-        obs, rew, terminated, truncated, info = gym_env.step(action)
-        td["action"] = torch.from_numpy(action).reshape(1, -1)
-        td = core.step(td)["next"]
+    for seed in (5, 6):  # a reset after a partly flown episode starts from a fresh state
+        obs, info = gym_env.reset(seed=seed)
+        core.set_seed(seed)
+        td = core.reset()
         np.testing.assert_array_equal(obs, td["observation"][0].clamp(-1, 1).numpy())
-        assert rew == float(td["reward"]) and info["distance"] == float(td["distance"])
-        assert (terminated, truncated) == (bool(td["terminated"]), bool(td["truncated"]))
-        for key in SAFEGUARD_FLAGS if heading_only else []:
-            assert info[key] == bool(td[key])
-        if terminated or truncated:
-            break
+        for action in actions[: 80 if seed == 6 else 30].astype(np.float32):
+            obs, rew, terminated, truncated, info = gym_env.step(action)
+            td["action"] = torch.from_numpy(action).reshape(1, -1)
+            td = core.step(td)["next"]
+            np.testing.assert_array_equal(obs, td["observation"][0].clamp(-1, 1).numpy())
+            assert rew == float(td["reward"]) and info["distance"] == float(td["distance"])
+            assert (terminated, truncated) == (bool(td["terminated"]), bool(td["truncated"]))
+            for key in SAFEGUARD_FLAGS if heading_only else []:
+                assert info[key] == bool(td[key])
+            if terminated or truncated:
+                break
     assert gym_env.unwrapped._env.base_env._state["step_count"] == td["step_count"][:, 0]
 
 
 def test_the_compiled_gym_step_flies_the_eager_one():
     """``env={"compile": True}`` compiles the fused step whole: the same episode, to float
-    rounding, with the safeguards' flags and the episode's end exactly the eager ones."""
+    rounding, with the safeguards' flags and the episode's end exactly the eager ones.
+    One graph serves every step and reset: a reset lays the state out as a step does."""
+    import torch  # only here: dynamo's recompile switch
+
     actions = np.random.default_rng(2).uniform(-1, 1, (120, 1)).astype(np.float32)
     runs = []
     for compile in (False, True):
         env = DroneFormationGymEnv("catch_up", env={"compile": compile}, heading_only=True)
         env.reset(seed=11)
-        trace = []
-        for action in actions:
-            obs, reward, terminated, truncated, info = env.step(action)
-            flags = (info["safeguard_direction"], info["safeguard_speed"])
-            trace.append((obs, reward, info["distance"], terminated, truncated, *flags))
-            if terminated or truncated:
-                break
+        trace = [env.step(actions[0])]  # the compiled graph is built here
+        with torch._dynamo.config.patch(error_on_recompile=True):
+            for action in actions[1:]:
+                trace.append(env.step(action))
+                if trace[-1][2] or trace[-1][3]:
+                    break
+            for seed in (12, 13):  # later resets, then steps: no graph built again
+                env.reset(seed=seed)
+                for action in actions[:5]:
+                    env.step(action)
         runs.append(trace)
     eager, compiled = runs
     assert len(eager) == len(compiled) > 50
-    for a, b in zip(eager, compiled, strict=True):
-        np.testing.assert_allclose(a[0], b[0], atol=1e-4)
-        assert abs(a[1] - b[1]) < 1e-4 and abs(a[2] - b[2]) < 1e-2 + 1e-5 * a[2]
-        assert a[3:] == b[3:]
-    assert any(step[6] for step in eager)  # the speed rule acted: the flags carry a signal
+    for (obs_a, rew_a, *ends_a, info_a), (obs_b, rew_b, *ends_b, info_b) in zip(
+        eager, compiled, strict=True
+    ):
+        np.testing.assert_allclose(obs_a, obs_b, atol=1e-4)
+        assert abs(rew_a - rew_b) < 1e-4 and ends_a == ends_b
+        assert abs(info_a["distance"] - info_b["distance"]) < 1e-2 + 1e-5 * info_a["distance"]
+        for key in ("safeguard_direction", "safeguard_speed", "violation"):
+            assert info_a[key] == info_b[key]
+    assert any(step[4]["safeguard_speed"] for step in eager)  # the flags carry a signal
+
+
+@pytest.mark.parametrize(
+    ("heading_only", "num_envs", "max_steps", "steps"),
+    [(False, 6, 15, 40), (True, 32, 250, 250)],  # every env at once; some while others fly
+)
+def test_the_vector_faces_fused_step_and_restart_are_torchrls_step_and_maybe_reset(
+    heading_only, num_envs, max_steps, steps
+):
+    """``make_vec`` steps through ``FusedStep`` and restarts ended envs with TorchRL's
+    partial reset: the same numbers, bit for bit, as TorchRL's ``step_and_maybe_reset`` on
+    the same core, through several same-step resets (episodes cut at 15 steps), the
+    safeguards' flags of the envs flying on included (a reset zeroes its own)."""
+    import torch  # only here: the comparison steps the torch core directly
+
+    from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
+    from rlctl.envs.gym_env import make_core
+
+    kwargs = {"scenario": "spawn_ahead", "heading_only": heading_only}
+    vec = gymnasium.make_vec(ENV_ID, num_envs=num_envs, max_episode_steps=max_steps, **kwargs)
+    core = make_core(
+        "spawn_ahead", None, None, heading_only, num_envs=num_envs, max_steps=max_steps
+    )
+    obs, _ = vec.reset(seed=9)
+    core.set_seed(9)
+    td = core.reset()
+    np.testing.assert_array_equal(obs, td["observation"].clamp(-1, 1).numpy())
+    width = 1 if heading_only else 2
+    actions = np.random.default_rng(4).uniform(-1, 1, (steps, num_envs, width))
+    actions = actions.astype(np.float32) if not heading_only else np.zeros_like(actions, "f4")
+    restarts, partial, flagged = 0, 0, 0
+    for action in actions:
+        obs, reward, terminated, truncated, info = vec.step(action)
+        td["action"] = torch.from_numpy(action)
+        stepped, td = core.step_and_maybe_reset(td)
+        last = stepped["next"]
+        np.testing.assert_array_equal(obs, td["observation"].clamp(-1, 1).numpy())
+        np.testing.assert_array_equal(reward, last["reward"].reshape(-1).numpy())
+        np.testing.assert_array_equal(truncated, last["truncated"].reshape(-1).numpy())
+        np.testing.assert_array_equal(info["distance"], td["distance"].numpy())
+        for key in SAFEGUARD_FLAGS if heading_only else []:
+            np.testing.assert_array_equal(info[key], td[key].numpy())
+            flagged += int(info[key].sum())
+        if "final_obs" in info:
+            done = info["_final_obs"]
+            final = last["observation"].clamp(-1, 1).numpy()
+            np.testing.assert_array_equal(info["final_obs"][done], final[done])
+            restarts += int(done.sum())
+            partial += int(not done.all())
+    assert restarts >= num_envs  # every env restarted at least once
+    if heading_only:  # restarts beside envs flying on, whose flags carry a signal
+        assert partial >= 3 and flagged > 0

@@ -143,9 +143,10 @@ def test_grid_is_needed_for_supervised():
 
 @pytest.mark.parametrize("variant", ["sac_heading_safeguards", "sac_full_action"])
 def test_a_shipped_trust_map_loads_with_physics_keys_added_since(variant):
-    """The maps were written before ``env.roll_rate`` and ``safeguards.handoff_gain``
-    existed: a key they lack holds the value they were certified on (``LEGACY_KEYS``), so
-    they still certify the defaults, and not roll dynamics."""
+    """The maps were written before ``env.roll_rate``, ``env.a_brake`` and
+    ``safeguards.handoff_gain`` existed: a key they lack holds the value they were certified
+    on (``LEGACY_KEYS``), so they still certify the defaults, and not roll dynamics or
+    slower braking."""
     path = ROOT / "experiments" / "results" / f"certify_{variant}" / "trust_map.pt"
     payload = read_payload(path, TRUST_MAP_FORMAT)
     assert "roll_rate" not in payload["limits"]
@@ -155,3 +156,5 @@ def test_a_shipped_trust_map_loads_with_physics_keys_added_since(variant):
     assert load_trust_map(path, grid, limits, control, safeguards).trusted.any()
     with pytest.raises(ArtifactError, match="was certified with env"):
         load_trust_map(path, grid, FlightLimits(roll_rate=60.0), control, safeguards)
+    with pytest.raises(ArtifactError, match="was certified with env"):
+        load_trust_map(path, grid, FlightLimits(a_brake=1.3), control, safeguards)

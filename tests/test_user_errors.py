@@ -30,7 +30,7 @@ CASES = [
     (["eval", "+env.vmin=80"], "env.vmin=80 is invalid: allowed a key of"),
     (["eval", "env.warp=1"], "Key 'warp' not in 'EnvSpec'"),
     (["eval", "env.dt=fast"], "could not be converted to Float"),
-    (["eval", "env.roll_rate=0"], "env.roll_rate=0.0 is invalid: allowed > 0 deg/s, or null"),
+    (["eval", "env.roll_rate=0"], "env.roll_rate=0.0 is invalid: allowed > 0 deg/s and finite"),
     (["eval", "env.action_delay=-1"], "env.action_delay=-1 is invalid: allowed >= 0 control"),
     (
         ["eval", "env.action_delay=2", "scenarios=[turning]"],

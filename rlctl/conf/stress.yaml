@@ -23,7 +23,7 @@ record:
 disturbances: [roll_rate, wind_speed, gust_sigma, action_delay, position_noise, heading_noise, fix_interval]
 levels:
   roll_rate: [null, 180, 60, 20]  # deg/s; null: the point model turns at once
-  a_brake: [null, 3, 1.4]  # m/s^2; null: brakes at a_max (not in the default disturbances)
+  a_brake: [null, 3, 1.3]  # m/s^2; null: brakes at a_max (not in the default disturbances)
   wind_speed: [0, 10, 20, 30]  # m/s, constant
   gust_sigma: [0, 2.2, 7.2]  # m/s, Dryden-like gusts
   gust_length: [533.4]  # m

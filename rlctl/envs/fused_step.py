@@ -2,18 +2,19 @@
 
 The Gymnasium face steps a batch of one. Once the physics is compiled, TorchRL's per-step
 bookkeeping there (tensordict copies, spec checks, the transforms' dispatch) costs more
-than the physics: 0.44 ms against 0.12 ms (experiments/results/benchmark_env.md).
+than the physics: 0.45 ms against 0.13 ms (experiments/results/benchmark_env.md).
 ``FusedStep`` calls the very functions the transforms of ``rlctl.envs.build.make_env``
 call, in their order: the heading-only padding, ``ActionScaling``'s map, the safeguards,
-the physics step (``advance``), the observation and the reward. So it is the transformed
-env's step, bit for bit (tested), and with ``env.compile=true`` it compiles whole, one
-graph per step. Eager, the physics' own ops dominate and it is about as fast as TorchRL's
-step.
+the physics step (``advance``), the observation and the reward. So eager, it is the
+transformed env's step bit for bit (tested); with ``env.compile=true`` it compiles whole,
+one graph per step, the same to float rounding (tested). Eager, the physics' own ops
+dominate: 633 steps/s against 542 for TorchRL's step of one drone, in the same run.
 """
 
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDict
 from torchrl.envs import ActionScaling, TransformedEnv
 
 from rlctl.controllers.learned import pad_heading_only
@@ -45,17 +46,18 @@ class FusedStep:
     """
 
     def __init__(self, env: TransformedEnv):
-        known = (
+        order = (
             SafeguardTransform,
             ActionScaling,
             HeadingOnlyAction,
             FormationObservation,
             FormationReward,
         )
-        found = {type(t): t for t in env.transform}
-        if not set(found) <= set(known) or len(found) != len(env.transform):
-            raise ValueError(f"FusedStep: transforms {list(found)} are not make_env's")
-        self.base = env.base_env
+        kinds = [type(t) for t in env.transform]
+        if kinds != [k for k in order if k in kinds] or ActionScaling not in kinds:
+            raise ValueError(f"FusedStep: transforms {kinds} are not make_env's, in its order")
+        found = dict(zip(kinds, env.transform, strict=True))
+        self.env, self.base = env, env.base_env
         self.safeguards = found.get(SafeguardTransform)
         scaling = found[ActionScaling]
         if not scaling.standard_normal:
@@ -78,6 +80,19 @@ class FusedStep:
         base._state = {k: v.clone(memory_format=dense) for k, v in base._state.items()}
         kept = (*CARRIED, *REPORTED, "observation", *SAFEGUARD_FLAGS)
         return {k: reset[k] for k in kept if k in reset}
+
+    def restart(self, out: dict) -> dict:
+        """After a step: the episodes that ended start their next one (TorchRL's partial
+        reset, ``_reset`` = done) and the others fly on. Returns the step's ``out`` with the
+        fresh episodes' start in their rows (the keys ``start`` keeps), as TorchRL's
+        ``step_and_maybe_reset`` merges them."""
+        done = (out["terminated"] | out["truncated"]).reshape(-1)
+        if not bool(done.any()):
+            return out
+        batch = self.base.batch_size
+        fresh = self.start(self.env.reset(TensorDict({"_reset": done.view(*batch, 1)}, batch)))
+        rows = {k: done.view(-1, *[1] * (v.dim() - 1)) for k, v in fresh.items()}
+        return {k: torch.where(rows[k], fresh[k], out[k]) for k in fresh}
 
     def __call__(self, carried: dict, action: torch.Tensor) -> dict:
         self.base._state, out = self._fused(self.base._state, carried, action)

@@ -8,7 +8,7 @@ Inside it is ``make_env(...)`` with a batch of one, so the observation ([-1, 1]^
 action ([-1, 1]^2, or ^1 with ``heading_only``), the reward and the episode ends are exactly
 those of the batched TorchRL env. Resets go through that env, steps through its
 ``FusedStep`` (``rlctl.envs.fused_step``): the same functions without TorchRL's per-step
-bookkeeping. With ``env={"compile": True}`` the whole step is one compiled graph, 7.6x the
+bookkeeping. With ``env={"compile": True}`` the whole step is one compiled graph, 7x the
 eager face, after a first compilation of seconds.
 """
 

@@ -6,7 +6,8 @@ same ``make_env``, with a batch of N). Finished envs are reset in the same step
 (``AutoresetMode.SAME_STEP``): their last observation and info are in
 ``info["final_obs"]``/``info["final_info"]``, flagged by ``info["_final_obs"]``. Env i of
 seed s flies episodes i, i + N, ... of s: env 0's first episode is the single env's
-``reset(seed=s)`` episode.
+``reset(seed=s)`` episode. Steps go through ``FusedStep`` as the single env's do (compiled
+whole with ``env={"compile": True}``), ended envs restart through TorchRL's partial reset.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
+from rlctl.envs.fused_step import FusedStep
 from rlctl.envs.gym_env import make_core
 
 
@@ -48,7 +50,8 @@ class DroneFormationVectorEnv(VectorEnv):
         self._env = make_core(
             scenario, env, reward, heading_only, num_envs=num_envs, max_steps=max_episode_steps
         )
-        self._td = None
+        self._fused = FusedStep(self._env)
+        self._td: dict | None = None  # the last reset's or step's output, ended envs restarted
         self.single_observation_space = spaces.Box(-1.0, 1.0, (5,), np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1 if heading_only else 2,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -64,7 +67,7 @@ class DroneFormationVectorEnv(VectorEnv):
             seed = int(self.np_random.integers(2**63))  # as the single env: entropy-seeded
         if seed is not None:
             self._env.set_seed(seed)
-        self._td = self._env.reset()
+        self._td = self._fused.start(self._env.reset())
         return self._obs(self._td), self._info(self._td)
 
     def step(self, actions):
@@ -72,10 +75,9 @@ class DroneFormationVectorEnv(VectorEnv):
         if self._td is None:
             raise RuntimeError("call reset() before step()")
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
-        self._td.set("action", torch.from_numpy(actions).reshape(self.num_envs, -1))
-        stepped, self._td = self._env.step_and_maybe_reset(self._td)
-        last = stepped["next"]
-        done = last["done"].reshape(-1).numpy()
+        last = self._fused(self._td, torch.from_numpy(actions).reshape(self.num_envs, -1))
+        self._td = self._fused.restart(last)
+        done = (last["terminated"] | last["truncated"]).reshape(-1).numpy()
         info = self._info(self._td)
         if done.any():  # dense arrays (rows of the envs not done are unused), masked by done
             info["final_obs"] = self._obs(last)

@@ -189,6 +189,7 @@ def load_grid(path: Path, expect_variant: str | None = None) -> DiscretePolicy:
 LEGACY_KEYS = {
     "env": {
         "roll_rate": None,
+        "a_brake": None,
         "wind_speed": 0.0,
         "gust_sigma": 0.0,
         "gust_length": 533.4,

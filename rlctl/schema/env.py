@@ -98,7 +98,8 @@ def validate_env(env: EnvSpec) -> None:
         require(getattr(env, key) >= 1, f"env.{key}", getattr(env, key), ">= 1")
     for key, unit in (("roll_rate", "deg/s"), ("a_brake", "m/s^2")):
         value = getattr(env, key)
-        require(value is None or value > 0, f"env.{key}", value, f"> 0 {unit}, or null")
+        finite = value is None or (0 < value < math.inf)
+        require(finite, f"env.{key}", value, f"> 0 {unit} and finite, or null")
     require(env.action_delay >= 0, "env.action_delay", env.action_delay, ">= 0 control steps")
     _check_wind(env)
     for key, unit in (("position_noise", "m"), ("heading_noise", "deg")):

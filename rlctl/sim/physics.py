@@ -38,8 +38,9 @@ class FlightLimits:
     ``a_brake`` is set."""
     a_brake: float | None = None
     """Largest loss of speed per second (m/s^2), when braking differs from accelerating:
-    a fixed wing sheds speed by drag alone (the JSBSim A-4 slows from 140 to 73 m/s in
-    49 s, about 1.4 m/s^2; experiments/results/realism/airframe_response.md). None: a_max."""
+    a fixed wing sheds speed by drag (the JSBSim A-4 comes within 2 m/s of its 72.9 m/s
+    floor from 140 m/s in 48.8 s, about 1.3 m/s^2, at idle with its speed brake out;
+    experiments/results/realism/airframe_response.md). None: a_max."""
     a_lat_max: float = 30.0
     """Largest lateral acceleration (m/s^2): turn rate a_lat_max / v at speed v."""
     dt: float = 1.0
