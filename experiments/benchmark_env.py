@@ -154,8 +154,10 @@ def cold_start() -> float:
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": cache}
         ran = subprocess.run(
-            [sys.executable, "-c", COLD_START], env=env, capture_output=True, text=True, check=True
+            [sys.executable, "-c", COLD_START], env=env, capture_output=True, text=True
         )
+    if ran.returncode:
+        raise RuntimeError(f"the cold-start process failed:\n{ran.stderr}")
     return float(ran.stdout.strip().splitlines()[-1])
 
 
@@ -169,7 +171,8 @@ def gym_rows(seconds: float) -> tuple[list, list[str]]:
         if compile:
             notes.append(
                 "gymnasium.make with env.compile=true, from construction to the first step: "
-                f"{cold:.1f} s in this process (inductor's on-disk cache when warm); "
+                f"{cold:.1f} s in this process (compiling, or reading inductor's on-disk "
+                "cache); "
                 f"{cold_start():.1f} s from import in a fresh process with an empty cache."
             )
     return rows, notes

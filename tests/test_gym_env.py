@@ -210,26 +210,28 @@ def test_the_compiled_gym_step_flies_the_eager_one():
 
 
 @pytest.mark.parametrize(
-    ("heading_only", "num_envs", "max_steps", "steps"),
-    [(False, 6, 15, 40), (True, 32, 250, 250)],  # every env at once; some while others fly
+    ("heading_only", "num_envs", "max_steps", "steps", "env"),
+    [  # every env at once, cut at 15 steps; some while others fly on, with realism on
+        (False, 6, 15, 40, {}),
+        (True, 32, 250, 250, {}),
+        (True, 32, 250, 250, {k: v for k, v in REALISM.items() if k != "roll_rate"}),
+    ],
 )
 def test_the_vector_faces_fused_step_and_restart_are_torchrls_step_and_maybe_reset(
-    heading_only, num_envs, max_steps, steps
+    heading_only, num_envs, max_steps, steps, env
 ):
     """``make_vec`` steps through ``FusedStep`` and restarts ended envs with TorchRL's
     partial reset: the same numbers, bit for bit, as TorchRL's ``step_and_maybe_reset`` on
-    the same core, through several same-step resets (episodes cut at 15 steps), the
-    safeguards' flags of the envs flying on included (a reset zeroes its own)."""
+    the same core, through same-step restarts, the safeguards' flags of the envs flying on
+    beside a restart included (a reset zeroes its own)."""
     import torch  # only here: the comparison steps the torch core directly
 
     from rlctl.controllers.safeguards import SAFEGUARD_FLAGS
     from rlctl.envs.gym_env import make_core
 
-    kwargs = {"scenario": "spawn_ahead", "heading_only": heading_only}
+    kwargs = {"scenario": "spawn_ahead", "heading_only": heading_only, "env": env}
     vec = gymnasium.make_vec(ENV_ID, num_envs=num_envs, max_episode_steps=max_steps, **kwargs)
-    core = make_core(
-        "spawn_ahead", None, None, heading_only, num_envs=num_envs, max_steps=max_steps
-    )
+    core = make_core("spawn_ahead", env, None, heading_only, num_envs=num_envs, max_steps=max_steps)
     obs, _ = vec.reset(seed=9)
     core.set_seed(9)
     td = core.reset()
@@ -237,7 +239,7 @@ def test_the_vector_faces_fused_step_and_restart_are_torchrls_step_and_maybe_res
     width = 1 if heading_only else 2
     actions = np.random.default_rng(4).uniform(-1, 1, (steps, num_envs, width))
     actions = actions.astype(np.float32) if not heading_only else np.zeros_like(actions, "f4")
-    restarts, partial, flagged = 0, 0, 0
+    restarted, flown_on_flagged = np.zeros(num_envs, bool), 0
     for action in actions:
         obs, reward, terminated, truncated, info = vec.step(action)
         td["action"] = torch.from_numpy(action)
@@ -245,17 +247,69 @@ def test_the_vector_faces_fused_step_and_restart_are_torchrls_step_and_maybe_res
         last = stepped["next"]
         np.testing.assert_array_equal(obs, td["observation"].clamp(-1, 1).numpy())
         np.testing.assert_array_equal(reward, last["reward"].reshape(-1).numpy())
+        np.testing.assert_array_equal(terminated, last["terminated"].reshape(-1).numpy())
         np.testing.assert_array_equal(truncated, last["truncated"].reshape(-1).numpy())
-        np.testing.assert_array_equal(info["distance"], td["distance"].numpy())
-        for key in SAFEGUARD_FLAGS if heading_only else []:
-            np.testing.assert_array_equal(info[key], td[key].numpy())
-            flagged += int(info[key].sum())
+        for key in ("distance", "violation", *(SAFEGUARD_FLAGS if heading_only else [])):
+            np.testing.assert_array_equal(info[key], td[key].reshape(-1).numpy())
         if "final_obs" in info:
             done = info["_final_obs"]
             final = last["observation"].clamp(-1, 1).numpy()
             np.testing.assert_array_equal(info["final_obs"][done], final[done])
-            restarts += int(done.sum())
-            partial += int(not done.all())
-    assert restarts >= num_envs  # every env restarted at least once
-    if heading_only:  # restarts beside envs flying on, whose flags carry a signal
-        assert partial >= 3 and flagged > 0
+            for key in ("distance", "violation"):
+                ended = last[key].reshape(-1).numpy()
+                np.testing.assert_array_equal(info["final_info"][key][done], ended[done])
+            restarted |= done
+            if heading_only:  # flags the rows flying on beside a restart keep
+                flown_on_flagged += int(info["safeguard_speed"][~done].sum())
+    assert restarted.all()  # every env restarted at least once
+    assert flown_on_flagged > 0 or not heading_only
+
+
+def test_the_compiled_vector_face_restarts_without_compiling_again():
+    """``make_vec`` with ``env={"compile": True}``: one graph for every step, partial
+    restarts included, flying the eager face's numbers to float rounding while the
+    episodes agree (the first restart)."""
+    import torch  # only here: dynamo's recompile switch
+
+    faces = [
+        gymnasium.make_vec(
+            ENV_ID,
+            num_envs=32,
+            scenario="spawn_ahead",
+            heading_only=True,
+            max_episode_steps=250,
+            env={"compile": compile},
+        )
+        for compile in (False, True)
+    ]
+    for face in faces:
+        face.reset(seed=9)
+    action = np.zeros((32, 1), np.float32)
+    for face in faces:
+        face.step(action)  # the compiled graph is built here
+    restarts = 0
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        for _ in range(250):
+            steps = [face.step(action) for face in faces]
+            (eager_obs, *_, eager_info), (compiled_obs, *_) = steps
+            if restarts == 0:
+                np.testing.assert_allclose(eager_obs, compiled_obs, atol=1e-4)
+            restarts += int("final_obs" in eager_info)
+    assert restarts >= 3
+
+
+def test_the_fused_step_refuses_transforms_it_does_not_mirror():
+    """A transform chain other than make_env's, or in another order, is refused: the fused
+    step would fly other semantics than the transformed env."""
+    from torchrl.envs import Compose, TransformedEnv
+
+    from rlctl.envs.fused_step import FusedStep
+    from rlctl.envs.gym_env import make_core
+
+    core = make_core("catch_up", None, None, True, num_envs=1)
+    swapped = list(core.transform)
+    swapped[0], swapped[1] = swapped[1], swapped[0]  # the safeguards after the scaling
+    for chain in (swapped, list(core.transform)[:-1]):  # reordered; no reward
+        env = TransformedEnv(core.base_env, Compose(*[t.clone() for t in chain]))
+        with pytest.raises(ValueError, match="not make_env's, in its order"):
+            FusedStep(env)

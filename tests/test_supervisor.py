@@ -1,5 +1,6 @@
 """SUPERVISED RL: the allocation map is checked, applied, logged and drawn."""
 
+from dataclasses import replace
 from types import SimpleNamespace
 
 import pytest
@@ -149,12 +150,12 @@ def test_a_shipped_trust_map_loads_with_physics_keys_added_since(variant):
     slower braking."""
     path = ROOT / "experiments" / "results" / f"certify_{variant}" / "trust_map.pt"
     payload = read_payload(path, TRUST_MAP_FORMAT)
-    assert "roll_rate" not in payload["limits"]
+    assert "roll_rate" not in payload["limits"] and "a_brake" not in payload["limits"]
     grid = SimpleNamespace(spec=GridSpec(**payload["grid"]), source_sha256=payload["policy_sha256"])
     control, safeguards = ControlSpec(**payload["control"]), SafeguardSpec(**payload["safeguards"])
     limits = FlightLimits(**payload["limits"])
     assert load_trust_map(path, grid, limits, control, safeguards).trusted.any()
     with pytest.raises(ArtifactError, match="was certified with env"):
-        load_trust_map(path, grid, FlightLimits(roll_rate=60.0), control, safeguards)
+        load_trust_map(path, grid, replace(limits, roll_rate=60.0), control, safeguards)
     with pytest.raises(ArtifactError, match="was certified with env"):
-        load_trust_map(path, grid, FlightLimits(a_brake=1.3), control, safeguards)
+        load_trust_map(path, grid, replace(limits, a_brake=1.3), control, safeguards)

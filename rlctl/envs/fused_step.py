@@ -54,7 +54,8 @@ class FusedStep:
             FormationReward,
         )
         kinds = [type(t) for t in env.transform]
-        if kinds != [k for k in order if k in kinds] or ActionScaling not in kinds:
+        needed = {ActionScaling, FormationObservation, FormationReward}
+        if kinds != [k for k in order if k in kinds] or not needed <= set(kinds):
             raise ValueError(f"FusedStep: transforms {kinds} are not make_env's, in its order")
         found = dict(zip(kinds, env.transform, strict=True))
         self.env, self.base = env, env.base_env
@@ -68,7 +69,9 @@ class FusedStep:
         self.observation, self.reward = found[FormationObservation], found[FormationReward]
         airframe = self.base.airframe
         self._fly = {} if airframe is None else {"fly": airframe.integrate}
-        self._fused = torch.compile(self._step) if self.base.compile_step else self._step
+        # dynamic=False: a batch size is fixed per env, and a graph per size stays static
+        compiled = self.base.compile_step
+        self._fused = torch.compile(self._step, dynamic=False) if compiled else self._step
 
     def start(self, reset) -> dict:
         """After ``env.reset()``: its output's ``CARRIED`` and ``REPORTED`` keys, observation
@@ -78,8 +81,7 @@ class FusedStep:
         dense = torch.contiguous_format
         base = self.base
         base._state = {k: v.clone(memory_format=dense) for k, v in base._state.items()}
-        kept = (*CARRIED, *REPORTED, "observation", *SAFEGUARD_FLAGS)
-        return {k: reset[k] for k in kept if k in reset}
+        return _kept(reset)
 
     def restart(self, out: dict) -> dict:
         """After a step: the episodes that ended start their next one (TorchRL's partial
@@ -90,7 +92,8 @@ class FusedStep:
         if not bool(done.any()):
             return out
         batch = self.base.batch_size
-        fresh = self.start(self.env.reset(TensorDict({"_reset": done.view(*batch, 1)}, batch)))
+        # the partial reset's torch.where already writes every state tensor dense
+        fresh = _kept(self.env.reset(TensorDict({"_reset": done.view(*batch, 1)}, batch)))
         rows = {k: done.view(-1, *[1] * (v.dim() - 1)) for k, v in fresh.items()}
         return {k: torch.where(rows[k], fresh[k], out[k]) for k in fresh}
 
@@ -136,3 +139,10 @@ class FusedStep:
         )
         result.update(flags)
         return state, result
+
+
+def _kept(output) -> dict:
+    """What a step hands on, of a reset's output: ``CARRIED``, ``REPORTED``, the observation
+    and the safeguards' flags."""
+    kept = (*CARRIED, *REPORTED, "observation", *SAFEGUARD_FLAGS)
+    return {k: output[k] for k in kept if k in output}
