@@ -83,12 +83,11 @@ class FusedStep:
         base._state = {k: v.clone(memory_format=dense) for k, v in base._state.items()}
         return _kept(reset)
 
-    def restart(self, out: dict) -> dict:
-        """After a step: the episodes that ended start their next one (TorchRL's partial
-        reset, ``_reset`` = done) and the others fly on. Returns the step's ``out`` with the
-        fresh episodes' start in their rows (the keys ``start`` keeps), as TorchRL's
-        ``step_and_maybe_reset`` merges them."""
-        done = (out["terminated"] | out["truncated"]).reshape(-1)
+    def restart(self, out: dict, done: torch.Tensor) -> dict:
+        """After a step: the episodes that ended (``done`` ``[N]``) start their next one
+        (TorchRL's partial reset, ``_reset`` = done) and the others fly on. Returns the
+        step's ``out`` with the fresh episodes' start in their rows (the keys ``start``
+        keeps), as TorchRL's ``step_and_maybe_reset`` merges them."""
         if not bool(done.any()):
             return out
         batch = self.base.batch_size

@@ -76,8 +76,9 @@ class DroneFormationVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
         last = self._fused(self._td, torch.from_numpy(actions).reshape(self.num_envs, -1))
-        self._td = self._fused.restart(last)
-        done = (last["terminated"] | last["truncated"]).reshape(-1).numpy()
+        ended = (last["terminated"] | last["truncated"]).reshape(-1)
+        self._td = self._fused.restart(last, ended)
+        done = ended.numpy()
         info = self._info(self._td)
         if done.any():  # dense arrays (rows of the envs not done are unused), masked by done
             info["final_obs"] = self._obs(last)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from omegaconf import OmegaConf
@@ -24,8 +24,6 @@ DISTURBANCES = (
     "fix_interval",
 )
 """The ``env`` keys a stress sweep may vary: the realism options (``docs/methods.md``)."""
-NULLABLE = ("roll_rate", "a_brake")
-"""Of those, the keys whose null is a level: the point model's instant turn, braking at a_max."""
 
 
 @dataclass
@@ -66,9 +64,10 @@ def _env_with(env: EnvSpec, key: str, value) -> EnvSpec:
         node = OmegaConf.merge(OmegaConf.structured(env), {key: value})
     except ValidationError as err:
         kind = type(getattr(env, key)).__name__ if getattr(env, key) is not None else "number"
+        typed = next(f.type for f in fields(EnvSpec) if f.name == key)  # e.g. "float | None"
         raise ConfigError(
             f"levels.{key}={value!r} is invalid: allowed a value of env.{key}'s type "
-            f"({kind}{' or null' if key in NULLABLE else ''})"
+            f"({kind}{' or null' if 'None' in str(typed) else ''})"
         ) from err
     return OmegaConf.to_object(node)
 
